@@ -118,6 +118,19 @@ def merge(files, out):
     print_table(rows)
 
 
+def write_rows(rows, comps, out):
+    """Write the finished cases to ``out`` (sorted; atomically, via a temporary file)."""
+    rows = sorted(rows, key=lambda r: (comps.index(r["composition"]), r["phi"], r["torque"], -r["rate"]))
+    tmp = pathlib.Path(str(out) + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=FIELDS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r.get(k, "") for k in FIELDS})
+    os.replace(tmp, out)
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--merge", nargs="+", help="merge these result CSVs into --out and print the table")
@@ -129,6 +142,9 @@ def main():
     ap.add_argument("--phi", default="0.3,0.5,0.7")
     ap.add_argument("--torques", default="-140,-20,0,20,140")
     ap.add_argument("--out", default=str(HERE / "results.csv"))
+    ap.add_argument("--longest-first", metavar="PRIOR_CSV",
+                    help="order the cases by the wall time they took in an earlier (shorter) run, longest first; "
+                         "this shortens the total with several workers")
     args = ap.parse_args()
     if args.merge:
         merge(args.merge, args.out)
@@ -137,6 +153,10 @@ def main():
     phis = [float(x) for x in args.phi.split(",")]
     torques = [float(x) for x in args.torques.split(",")]
     cases = ordered_cases(comps, phis, torques)
+    if args.longest_first:
+        prior = {(r["composition"], float(r["phi"]), float(r["torque"]), float(r["rate"])): float(r["wall_s"] or 0)
+                 for r in csv.DictReader(open(args.longest_first))}
+        cases.sort(key=lambda c: -prior.get(c, float("inf")))
     t_start = time.perf_counter()
     rows = []
     with ProcessPoolExecutor(max_workers=args.workers) as ex:
@@ -167,16 +187,12 @@ def main():
                              "strain_target": args.strain, "status": f"error:{type(e).__name__}",
                              "message": str(e)[:300]}
                     rows.append(r)
+                    write_rows(rows, comps, args.out)  # after every case: a stopped run keeps what it did
                     print(f"[{time.perf_counter() - t_start:6.0f} s] {r['composition']:16s} phi={r['phi']} "
                           f"T={r['torque']:+g} gd={r['rate']:+g}: {r['status']} "
                           f"ov={r.get('max_overlap', float('nan')):.4f} steps/strain={r.get('steps_per_strain', float('nan')):.4g} "
                           f"wall={r.get('wall_s', float('nan')):.1f}", flush=True)
-    rows.sort(key=lambda r: (comps.index(r["composition"]), r["phi"], r["torque"], -r["rate"]))
-    with open(args.out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=FIELDS)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: r.get(k, "") for k in FIELDS})
+    rows = write_rows(rows, comps, args.out)
     print(f"\ntotal {time.perf_counter() - t_start:.0f} s; {len(rows)} cases -> {args.out}")
     print_table(rows)
 
