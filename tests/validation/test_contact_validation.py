@@ -6,7 +6,7 @@ translational drag ``a`` and the rotational drag ``(4/3) a^3``. The pair is (i, 
 (< 0 in contact). Contact law on 0 (force by 1): ``k_n h n + gamma_n n n.(U_1 - U_0) + k_t xi``,
 torques ``T_0 = a_0 n x F_t``, ``T_1 = a_1 n x F_t``; the force on 1 is the opposite.
 
-External loads are applied by :class:`ExternalLoad`, a test-only Interaction plugin
+External loads are applied by :class:`activesusp.testing.external.ExternalLoad`, a test-only plugin
 (``rhs = True``; ``forces(ctx, F, T)`` adds them), which also exercises the plugin interface.
 
 Every expected value below is derived in the test's docstring from force and torque balance;
@@ -20,25 +20,10 @@ import math
 import numpy as np
 import pytest
 
-from activesusp import (ActiveTorque, Box, Interaction, IntegratorSpec, Quiescent, SimpleShear, Simulation,
+from activesusp import (ActiveTorque, Box, IntegratorSpec, Quiescent, SimpleShear, Simulation,
                         SimulationError, State, StokesDrag)
 from activesusp.interactions import FrictionalContact, NormalContact
-
-
-class ExternalLoad(Interaction):
-    """Test-only plugin: adds the forces (N, 2) and torques (N,) that ``load(ctx)`` returns."""
-
-    name = "external_load"
-    rhs = True
-
-    def __init__(self, load):
-        super().__init__()
-        self.load = load
-
-    def forces(self, ctx, F, T):
-        f, tq = self.load(ctx)
-        F += f
-        T += tq
+from activesusp.testing.external import ExternalLoad
 
 
 def separation(ctx, i=0, j=1):

@@ -11,32 +11,26 @@ u = xi + delta, du/dt = -2 v = -4 F u / (2 u + 1), i.e.
 
 import math
 
-import attrs
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
 from activesusp import Box, IntegratorSpec, Quiescent, Simulation, State, StokesDrag
-from activesusp.interactions import Interaction, Lubrication
+from activesusp.interactions import Lubrication
+from activesusp.testing.external import ExternalLoad
 
 
-@attrs.frozen
-class _PushSpec:
-    force: float = 1.0
+def push(force):
+    """Equal and opposite forces ``force`` pushing particles 0 and 1 together."""
 
-
-class Push(Interaction):
-    """Test-only plugin: equal and opposite forces pushing particles 0 and 1 together."""
-
-    name = "push"
-    Spec = _PushSpec
-    rhs = True
-
-    def forces(self, ctx, F, T):
+    def load(ctx):
         r = ctx.pos[1] - ctx.pos[0]
         n = r / np.linalg.norm(r)
-        F[0] += self.spec.force * n
-        F[1] -= self.spec.force * n
+        F = np.zeros_like(ctx.pos)
+        F[0], F[1] = force * n, -force * n
+        return F, np.zeros(len(ctx.pos))
+
+    return ExternalLoad(load)
 
 
 def _exact_gap(t, xi0, delta, force):
@@ -50,7 +44,7 @@ def _run(dt, integrator, xi0=0.4, delta=1e-3, force=1.0, t_end=1.2, angle=0.7):
     c = np.array([10.0, 10.0])
     d = 2.0 + xi0
     st = State(pos=[c - 0.5 * d * n, c + 0.5 * d * n], radius=[1.0, 1.0], box=Box.square(20.0))
-    sim = Simulation(st, Quiescent(), [StokesDrag(), Lubrication(delta=delta), Push(force=force)],
+    sim = Simulation(st, Quiescent(), [StokesDrag(), Lubrication(delta=delta), push(force)],
                      integrator=IntegratorSpec(integrator=integrator, dt=dt))
     times, gaps = [], []
     for t in np.linspace(0.2, t_end, 6):
