@@ -142,6 +142,8 @@ def main():
     ap.add_argument("--phi", default="0.3,0.5,0.7")
     ap.add_argument("--torques", default="-140,-20,0,20,140")
     ap.add_argument("--out", default=str(HERE / "results.csv"))
+    ap.add_argument("--skip", nargs="+", metavar="CSV", default=(),
+                    help="skip the cases these earlier result files already have (merge them afterwards)")
     ap.add_argument("--longest-first", metavar="PRIOR_CSV",
                     help="order the cases by the wall time they took in an earlier (shorter) run, longest first; "
                          "this shortens the total with several workers")
@@ -157,6 +159,9 @@ def main():
         prior = {(r["composition"], float(r["phi"]), float(r["torque"]), float(r["rate"])): float(r["wall_s"] or 0)
                  for r in csv.DictReader(open(args.longest_first))}
         cases.sort(key=lambda c: -prior.get(c, float("inf")))
+    done_before = {(r["composition"], float(r["phi"]), float(r["torque"]), float(r["rate"]))
+                   for fn in args.skip for r in csv.DictReader(open(fn)) if r["status"] != "not run"}
+    cases = [c for c in cases if c not in done_before]
     t_start = time.perf_counter()
     rows = []
     with ProcessPoolExecutor(max_workers=args.workers) as ex:

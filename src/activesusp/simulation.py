@@ -101,10 +101,17 @@ class Simulation:
     interactions : sequence of Interaction, applied in this order
     integrator : IntegratorSpec (default: adaptive predictor-corrector, max_displacement 1e-2)
     solver : "auto" | "diagonal" | "direct" | "cg" | a solver object
-    observers : sequence of observers (``start(sim)``, ``observe(sim)``, ``finish(sim, status)``)
+    observers : sequence of observers (``start(sim)``, ``observe(sim)``, ``finish(sim, status)``;
+        optionally ``next_due(sim)``, the output clock (strain, or time without flow) from
+        which ``observe`` next records: the fused steps then run up to it; an observer without
+        it is called after every step)
     skin : neighbour-list skin in units of a (default 0.3)
     max_overlap : hard bound on any overlap relative to the smaller radius; beyond it the
         run stops with a diagnostic (default 0.1)
+    fast_path : take the fused compiled step where the scene allows it (drag, active torque
+        and one dashpot-free contact law, simple shear or no flow, no protocols: see
+        :mod:`activesusp.fastpath`; the same trajectory to round-off). ``fast_path_skipped``
+        says why a scene does not take it.
 
     Example
     -------
@@ -125,6 +132,7 @@ class Simulation:
         observers: Sequence = (),
         skin: float = 0.3,
         max_overlap: float = 0.1,
+        fast_path: bool = True,
     ):
         self.state = state
         self.flow = flow
@@ -176,6 +184,15 @@ class Simulation:
         self.steps_run = 0
         self._stop_requested = None
         self._pairs_version = 0
+        self.fast_path = None  # the fused step of diagonal contact scenes (activesusp.fastpath)
+        if fast_path:
+            from .fastpath import FusedContactSteps, ineligible
+
+            self.fast_path_skipped = ineligible(self)
+            if self.fast_path_skipped is None:
+                self.fast_path = FusedContactSteps(self)
+        else:
+            self.fast_path_skipped = "fast_path=False"
 
     # ----------------------------------------------------------------------------------------
     def _make_solver(self, solver):
@@ -502,11 +519,26 @@ class Simulation:
         try:
             for obs in self.observers:
                 obs.start(self)
+            generic_next = False
             while not self._target_reached(strain, time, steps, start_step):
                 if self._stop_requested is not None:
                     status = "interrupted"
                     break
-                self.step(self._remaining(strain, time))
+                if self.fast_path is not None and not generic_next:
+                    from .fastpath import next_due
+
+                    budget = self.fast_path.chunk
+                    if steps is not None:
+                        budget = min(budget, steps - (self.state.step - start_step))
+                    done, stop = self.fast_path.advance(
+                        math.inf if strain is None else strain, math.inf if time is None else time,
+                        budget, next_due(self.observers, self))
+                    generic_next = stop == 1 or done == 0  # the next step is the generic path's
+                    if done == 0:
+                        continue
+                else:
+                    self.step(self._remaining(strain, time))
+                    generic_next = False
                 for obs in self.observers:
                     obs.observe(self)
                 if progress is not None:

@@ -75,6 +75,10 @@ class Checkpointer:
         self.schedule.reset(clock(sim))
         self.write(sim)
 
+    def next_due(self, sim) -> float:
+        """The output clock at which :meth:`observe` next writes (for the fused steps)."""
+        return self.schedule.threshold()
+
     def observe(self, sim) -> None:
         if self.schedule.due(clock(sim)):
             self.write(sim)

@@ -103,6 +103,10 @@ class Schedule:
         if self.every is not None:
             self.next = (math.floor(x / self.every + _EPS) + 1) * self.every
 
+    def threshold(self) -> float:
+        """The clock value from which :meth:`due` fires (inf: never)."""
+        return math.inf if self.every is None else self.next - _EPS * self.every
+
     def due(self, x: float) -> bool:
         """Whether the interval has elapsed at ``x``; if so, schedule the next trigger."""
         if self.every is None or x < self.next - _EPS * self.every:

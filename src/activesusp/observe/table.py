@@ -138,6 +138,10 @@ class RheologyTable:
         self._file.flush()
         self._last_step = sim.state.step
 
+    def next_due(self, sim) -> float:
+        """The output clock at which :meth:`observe` next writes (for the fused steps)."""
+        return self.schedule.threshold()
+
     def observe(self, sim) -> None:
         if self.schedule.due(clock(sim)):
             self.write(sim)

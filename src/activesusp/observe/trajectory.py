@@ -148,6 +148,10 @@ class GSDTrajectory:
         self._last_step = sim.state.step
         self.frames_written += 1
 
+    def next_due(self, sim) -> float:
+        """The output clock at which :meth:`observe` next writes (for the fused steps)."""
+        return self.schedule.threshold()
+
     def observe(self, sim) -> None:
         if self.schedule.due(clock(sim)):
             self.write(sim)

@@ -171,6 +171,9 @@ class SnapshotAtEnd:
     def start(self, sim) -> None:
         pass
 
+    def next_due(self, sim) -> float:
+        return math.inf  # writes only at the end
+
     def observe(self, sim) -> None:
         pass
 

@@ -45,8 +45,16 @@ class GapMonitor:
     def start(self, sim):
         pass
 
+    def next_due(self, sim):
+        # the fused steps report the largest overlap of every step they take
+        # (FusedContactSteps.chunk_max_overlap), so this observer need not see each step
+        return math.inf if sim.fast_path is not None else -math.inf
+
     def observe(self, sim):
         self.steps += 1
+        fp = sim.fast_path
+        if fp is not None and fp.chunk_max_overlap > 0.0:
+            self.min_gap = min(self.min_gap, -fp.chunk_max_overlap)
         ctx = sim.ctx
         if ctx is not None and ctx.pi.shape[0]:
             ri, rj = ctx.radius[ctx.pi], ctx.radius[ctx.pj]

@@ -1,0 +1,413 @@
+"""The fused step of a diagonal contact scene: many predictor-corrector steps in one call.
+
+A scene whose only resistance is the one-body Stokes drag (``stokes_drag``), whose
+right-hand side is a constant one-body part (``active_torque`` without a protocol) plus
+dashpot-free contact springs (``normal_contact`` / ``frictional_contact`` with gamma_n =
+gamma_t = 0), in simple shear at a constant rate (or no flow), solves a diagonal system every
+step: the step is a few passes over the particles and the pairs, and the generic
+:meth:`Simulation.step` spends ~90% of its time in Python around its numba kernels (issue 6,
+benchmarks/scaling/results.md). :func:`pc_steps` runs the *common* step, the same arithmetic
+as the generic path, calling the same kernels, in one compiled loop:
+
+    geometry at the start (the listed pairs), springs, diagonal solve, adaptive dt,
+    predictor (Euler to the end of the step, stretches advanced, overlap check, stiffness
+    adapted as the generic predictor does), solve at the predicted state, step rejection
+    test, corrector (mean velocities, Heun stretches), overlap check, history commit,
+    stiffness adaptation, state update.
+
+Anything else is left to the generic step, by stopping *before* the step concerned, so that
+each exceptional case is handled (and diagnosed) in exactly one place:
+
+    the neighbour list must be rebuilt, the cell is due a Lees-Edwards reduction, the box is
+    too small for the interaction range, the step would be shortened to land on the run's
+    target, the step falls under dt_min, a predicted step is rejected (the generic step
+    retries it shorter), an overlap beyond the hard bound, any non-finite value.
+
+The plain NumPy reference is the generic path itself (``Simulation(..., fused=False)``);
+``tests/kernels/test_fused.py`` compares the two step by step.
+
+Return codes of :func:`pc_steps` (``out_i[2]``): 0 the step budget ``max_steps`` is used up,
+1 the next step needs the generic path (the reasons above), 2 the run's target is reached,
+3 the output clock reached ``clock_due`` (an observer is due).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .cells import max_fractional_displacement, pair_geometry, reduced_basis
+from .contact import advance_stretch, contact_springs, contact_stats, max_slip_speed
+
+#: the time over which one stiffness-adaptation factor applies (interactions.contact.ADAPT_DT)
+ADAPT_DT = 2e-3
+
+STOP_BUDGET, STOP_GENERIC, STOP_TARGET, STOP_DUE = 0, 1, 2, 3
+#: out_i[2] after STOP_GENERIC
+GENERIC_REASONS = {0: "", 1: "box too small for the pair range", 2: "neighbour list rebuild", 3: "non-finite velocities",
+                   4: "non-finite speed", 5: "step under dt_min", 6: "shortened last step", 7: "Lees-Edwards reduction",
+                   8: "predicted overlap beyond the hard bound", 9: "non-finite predicted velocities",
+                   10: "predictor rejected 16 times", 11: "overlap beyond the hard bound"}
+
+
+@njit(cache=True)
+def _inv2(h):
+    """Inverse of a 2x2 matrix, the closed form :class:`activesusp.Box` uses."""
+    a, b, c, d = h[0, 0], h[0, 1], h[1, 0], h[1, 1]
+    det = a * d - b * c
+    out = np.empty((2, 2))
+    out[0, 0], out[0, 1], out[1, 0], out[1, 1] = d / det, -b / det, -c / det, a / det
+    return out
+
+
+@njit(cache=True)
+def _norm2(m):
+    """Spectral norm of a 2x2 matrix (neighbors._norm2)."""
+    t = m[0, 0] ** 2 + m[0, 1] ** 2 + m[1, 0] ** 2 + m[1, 1] ** 2
+    det = m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]
+    return math.sqrt(max(0.5 * (t + math.sqrt(max(t * t - 4.0 * det * det, 0.0))), 0.0))
+
+
+@njit(cache=True)
+def _adapt(value, target):
+    """The stiffness factor per ADAPT_DT (interactions.contact._adapt)."""
+    if value > 0.5 * target:
+        return min(value / (0.5 * target), 1.05)
+    if value < 0.25 * target:
+        return 0.9995
+    return 1.0
+
+
+@njit(cache=True)
+def _sheared(h, rate, dt):
+    """The simple-shear cell after dt: h[0, 1] += rate dt h[1, 1] (flows.SimpleShear.deform)."""
+    out = h.copy()
+    out[0, 1] += rate * dt * h[1, 1]
+    return out
+
+
+@njit(cache=True)
+def _solve(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, delta):
+    """Springs plus the constant part, divided by the drag: ``delta`` (3N,). Returns whether
+    every force and velocity is finite."""
+    n = radius.shape[0]
+    F = np.zeros((n, 2))
+    T = np.zeros(n)
+    fn = np.empty(pi.shape[0])
+    ft = np.empty((pi.shape[0], 2))
+    contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, fn, ft)
+    ok = True
+    for k in range(n):
+        fx = F[k, 0] + F0[k, 0]
+        fy = F[k, 1] + F0[k, 1]
+        tz = T[k] + T0[k]
+        delta[3 * k] = fx / drag[k, 0]
+        delta[3 * k + 1] = fy / drag[k, 1]
+        delta[3 * k + 2] = tz / drag[k, 2]
+        if not (math.isfinite(delta[3 * k]) and math.isfinite(delta[3 * k + 1]) and math.isfinite(delta[3 * k + 2])):
+            ok = False
+    return ok
+
+
+@njit(cache=True)
+def _speed(pi, pj, rij, dist, radius, delta, L, frictional, affine):
+    """The speed the step resolves (Simulation._speed): the fastest particle, the fastest
+    contact slip (friction only), plus ``affine`` = ||L|| a_max when pairs interact."""
+    m = 0.0
+    for k in range(radius.shape[0]):
+        v = delta[3 * k] ** 2 + delta[3 * k + 1] ** 2
+        if v > m:
+            m = v
+    v = math.sqrt(m)
+    if frictional:
+        v = max(v, max_slip_speed(pi, pj, rij, dist, radius, delta, L))
+    return v + affine
+
+
+@njit(cache=True)
+def _advance(pos, h, delta, dt, rate, s_out):
+    """Positions after a predictor-corrector step of ``dt`` (Simulation._advance_positions):
+    ``s = h^-1 x + h_mid^-1 Delta dt`` in the cell at mid-step, mapped by the cell at the
+    end. Writes the (unwrapped) positions into ``s_out`` and returns the end cell."""
+    hinv = _inv2(h)
+    mid = _inv2(_sheared(h, rate, 0.5 * dt))
+    hd = _sheared(h, rate, dt)
+    for k in range(pos.shape[0]):
+        x, y = pos[k, 0], pos[k, 1]
+        dx, dy = delta[3 * k], delta[3 * k + 1]
+        s0 = (x * hinv[0, 0] + y * hinv[0, 1]) + (dx * mid[0, 0] + dy * mid[0, 1]) * dt
+        s1 = (x * hinv[1, 0] + y * hinv[1, 1]) + (dx * mid[1, 0] + dy * mid[1, 1]) * dt
+        s_out[k, 0] = s0 * hd[0, 0] + s1 * hd[0, 1]
+        s_out[k, 1] = s0 * hd[1, 0] + s1 * hd[1, 1]
+    return hd
+
+
+@njit(cache=True)
+def _wrap(x, h, wrapped, shift):
+    """Box.wrap: fold ``x`` into the cell ``h`` (s in [0, 1)); ``shift`` the image change."""
+    hinv = _inv2(h)
+    for k in range(x.shape[0]):
+        s0 = x[k, 0] * hinv[0, 0] + x[k, 1] * hinv[0, 1]
+        s1 = x[k, 0] * hinv[1, 0] + x[k, 1] * hinv[1, 1]
+        i0 = math.floor(s0)
+        i1 = math.floor(s1)
+        s0 -= i0
+        s1 -= i1
+        if s0 >= 1.0:
+            s0 -= 1.0
+        if s1 >= 1.0:
+            s1 -= 1.0
+        wrapped[k, 0] = s0 * h[0, 0] + s1 * h[0, 1]
+        wrapped[k, 1] = s0 * h[1, 0] + s1 * h[1, 1]
+        shift[k, 0] = np.int64(i0)
+        shift[k, 1] = np.int64(i1)
+
+
+@njit(cache=True)
+def _heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi0, xi_p, delta, delta_p,
+                  L, dt, kn, kt, mu):
+    """FrictionalContact._corrected_history: the Heun stretch at the new geometry."""
+    P = pi.shape[0]
+    rot0 = np.empty((P, 2))
+    advance_stretch(pi, pj, rij, dist, rij_n, dist_n, radius, xi0, delta, L, 0.0, kn, kt, np.inf, rot0)
+    eul = np.empty((P, 2))
+    advance_stretch(pi, pj, rij_p, dist_p, rij_n, dist_n, radius, xi_p, delta_p, L, dt, kn, kt, mu, eul)
+    new = np.empty((P, 2))
+    for p in range(P):
+        new[p, 0] = 0.5 * (rot0[p, 0] + eul[p, 0])
+        new[p, 1] = 0.5 * (rot0[p, 1] + eul[p, 1])
+    odd = False
+    for p in range(P):
+        lo = radius[pi[p]] + radius[pj[p]]
+        if dist[p] - lo < 0.0 and dist_p[p] - lo >= 0.0 and dist_n[p] - lo < 0.0:
+            odd = True
+            break
+    if odd:
+        dmean = 0.5 * (delta + delta_p)
+        mean = np.empty((P, 2))
+        advance_stretch(pi, pj, rij, dist, rij_n, dist_n, radius, xi0, dmean, L, dt, kn, kt, mu, mean)
+        for p in range(P):
+            lo = radius[pi[p]] + radius[pj[p]]
+            if dist[p] - lo < 0.0 and dist_p[p] - lo >= 0.0 and dist_n[p] - lo < 0.0:
+                new[p, 0] = mean[p, 0]
+                new[p, 1] = mean[p, 1]
+    if math.isfinite(mu):
+        advance_stretch(pi, pj, rij_n, dist_n, rij_n, dist_n, radius, new.copy(), delta, L, 0.0, kn, kt, mu, new)
+    return new
+
+
+@njit(cache=True)
+def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, stretch_io, k_io,
+             F0, T0, drag, rate, frictional, mu, auto, target_overlap, target_stretch,
+             s0_list, h0inv_list, r_list, skin, dt_fixed, max_displacement, dt_min, dt_max, max_overlap,
+             clock_io, step_io, strain_target, time_target, clock_due, quiescent, max_steps,
+             prev_pos, prev_h, prev_clock, out_i, out_f):
+    """Up to ``max_steps`` predictor-corrector steps of a diagonal contact scene, in place.
+
+    State (updated in place): pos (N, 2) wrapped, image (N, 2) int64, angle, vel (N, 2),
+    omega (N,), delta_out (3N,) the mean velocities of the last step, h_io (2, 2) the cell,
+    stretch_io (P, 2) aligned with (pi, pj) (zeros without friction), k_io (2,) = (k_n, k_t),
+    clock_io = (time, strain, dt of the last step), step_io (1,). Constant: radius, the
+    pairs, F0 (N, 2) / T0 (N,) the one-body right-hand side, drag (N, 3) the diagonal
+    resistance, rate, the contact parameters, the neighbour list's reference (s0_list,
+    h0inv_list, r_list = cutoff + skin, skin), the step control (dt_fixed > 0: a fixed step,
+    0: adaptive), the hard overlap bound.
+    Stops: strain_target / time_target (inf: none), clock_due (the output clock, strain, or
+    time when ``quiescent``, at which an observer is due). prev_pos / prev_h / prev_clock
+    receive the start of the last step (its geometry, for the observers' context). out_i =
+    (steps done, kind of the last stop, why the generic step is needed: GENERIC_REASONS);
+    out_f[0] = the largest overlap (relative to the smaller radius) at the end of any step
+    taken.
+    """
+    n = pos.shape[0]
+    L = np.zeros((2, 2))
+    L[0, 1] = rate
+    omega_inf = 0.5 * (L[1, 0] - L[0, 1])
+    affine = _norm2(L) * radius.max()  # contact scenes are pairwise (Simulation._speed)
+    speed_rate = abs(rate)
+    strain_per_time = 0.0 if quiescent else abs(rate)
+    kn, kt = k_io[0], k_io[1]
+    xi0 = stretch_io.copy()
+    delta = np.empty(3 * n)
+    delta_p = np.empty(3 * n)
+    dmean = np.empty(3 * n)
+    x_p = np.empty((n, 2))
+    pos_p = np.empty((n, 2))
+    x_n = np.empty((n, 2))
+    shift = np.empty((n, 2), dtype=np.int64)
+    shift_p = np.empty((n, 2), dtype=np.int64)
+    t, strain = clock_io[0], clock_io[1]
+    step = step_io[0]
+    h = h_io.copy()
+    done = 0
+    stop = STOP_BUDGET
+    out_f[0] = 0.0
+    P = pi.shape[0]
+    xi_p = np.zeros((P, 2))
+    xi_new = np.zeros((P, 2))
+    while done < max_steps:
+        # --- the start of the step: would the generic context rebuild the list? -----------
+        hr, _ = reduced_basis(h)
+        area = abs(h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0])
+        hmin = min(area / math.sqrt(hr[0, 1] ** 2 + hr[1, 1] ** 2), area / math.sqrt(hr[0, 0] ** 2 + hr[1, 0] ** 2))
+        if not r_list < 0.5 * hmin:
+            stop = STOP_GENERIC
+            out_i[2] = 1
+            break
+        hinv = _inv2(h)
+        s = np.empty((n, 2))
+        for k in range(n):
+            s[k, 0] = pos[k, 0] * hinv[0, 0] + pos[k, 1] * hinv[0, 1]
+            s[k, 1] = pos[k, 0] * hinv[1, 0] + pos[k, 1] * hinv[1, 1]
+        d_max = max_fractional_displacement(s, s0_list, h)
+        hh = np.empty((2, 2))
+        for a in range(2):
+            for b in range(2):
+                hh[a, b] = h[a, 0] * h0inv_list[0, b] + h[a, 1] * h0inv_list[1, b] - (1.0 if a == b else 0.0)
+        if 2.0 * d_max + _norm2(hh) * r_list > skin:
+            stop = STOP_GENERIC
+            out_i[2] = 2
+            break
+        rij, dist = pair_geometry(pos, h, hinv, pi, pj)
+        if not _solve(pi, pj, rij, dist, radius, xi0, kn, kt, F0, T0, drag, delta):
+            stop = STOP_GENERIC
+            out_i[2] = 3
+            break
+        v = _speed(pi, pj, rij, dist, radius, delta, L, frictional, affine)
+        if not math.isfinite(v):
+            stop = STOP_GENERIC
+            out_i[2] = 4
+            break
+        if dt_fixed > 0.0:
+            dt = dt_fixed
+        else:
+            dt = dt_max if v <= 0.0 else min(dt_max, max_displacement / v)
+        if dt_fixed == 0.0 and dt < dt_min:
+            stop = STOP_GENERIC
+            out_i[2] = 5
+            break
+        rem = np.inf
+        if math.isfinite(strain_target) and speed_rate > 0.0:
+            rem = (strain_target - strain) / speed_rate
+        if math.isfinite(time_target):
+            rem = min(rem, time_target - t)
+        if math.isfinite(rem) and rem < dt * (1.0 - 1e-9):
+            stop = STOP_GENERIC  # the shortened last step
+            out_i[2] = 6
+            break
+        # --- predictor, with the step rejection of Simulation._predict_accepted ---------------
+        # (a predicted overlap beyond the hard bound halves dt; a predicted speed that the
+        # step does not resolve (by more than 2x) shortens it to max_displacement / v_p)
+        reason = 0
+        for attempt in range(16):
+            hd = _advance(pos, h, delta, dt, rate, x_p)
+            if not quiescent and abs(hd[0, 1]) > 0.5 * hd[0, 0]:
+                reason = 7  # a Lees-Edwards reduction in this step
+                break
+            _wrap(x_p, hd, pos_p, shift_p)
+            hdinv = _inv2(hd)
+            rij_p, dist_p = pair_geometry(pos_p, hd, hdinv, pi, pj)
+            t_p = t + dt
+            if frictional:
+                advance_stretch(pi, pj, rij, dist, rij_p, dist_p, radius, xi0, delta, L, dt, kn, kt, mu, xi_p)
+            ov_p, xs_p, _ = contact_stats(pi, pj, dist_p, radius, xi_p)
+            if ov_p > max_overlap:
+                if dt_fixed > 0.0 or attempt == 15:
+                    reason = 8  # the generic step raises the diagnostic
+                    break
+                dt = 0.5 * dt
+                continue
+            kn_p, kt_p = kn, kt
+            if auto:
+                w = (t_p - t if t_p > t else 0.0) / ADAPT_DT
+                kn_p = kn * _adapt(ov_p, target_overlap) ** w
+                if frictional:
+                    kt_p = kt * _adapt(xs_p, target_stretch) ** w
+            if not _solve(pi, pj, rij_p, dist_p, radius, xi_p, kn_p, kt_p, F0, T0, drag, delta_p):
+                reason = 9
+                break
+            if dt_fixed > 0.0:
+                break
+            v_p = _speed(pi, pj, rij_p, dist_p, radius, delta_p, L, frictional, affine)
+            if v_p * dt <= 2.0 * max_displacement:
+                break
+            if attempt == 15:
+                reason = 10  # never accepted: the generic step decides
+                break
+            dt = max_displacement / v_p
+            if dt < dt_min:
+                reason = 5
+                break
+        if reason != 0:
+            stop = STOP_GENERIC
+            out_i[2] = reason
+            break
+        # --- corrector ----------------------------------------------------------------------
+        for q in range(3 * n):
+            dmean[q] = 0.5 * (delta[q] + delta_p[q])
+        hd = _advance(pos, h, dmean, dt, rate, x_n)
+        new_pos = np.empty((n, 2))
+        _wrap(x_n, hd, new_pos, shift)
+        rij_n, dist_n = pair_geometry(new_pos, hd, hdinv, pi, pj)
+        if frictional:
+            xi_new = _heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi0, xi_p,
+                                   delta, delta_p, L, dt, kn, kt, mu)
+        ov, xs, _ = contact_stats(pi, pj, dist_n, radius, xi_new)
+        if ov > max_overlap:
+            stop = STOP_GENERIC  # the generic step raises the diagnostic
+            out_i[2] = 11
+            break
+        # --- accept: commit the state ---------------------------------------------------
+        out_f[0] = max(out_f[0], ov)
+        for k in range(n):
+            prev_pos[k, 0] = pos[k, 0]
+            prev_pos[k, 1] = pos[k, 1]
+        prev_h[:, :] = h
+        prev_clock[0], prev_clock[1], prev_clock[2] = t, strain, float(step)
+        t_new = t + dt
+        if auto:
+            w = (t_new - t if t_new > t else 0.0) / ADAPT_DT
+            kn *= _adapt(ov, target_overlap) ** w
+            if frictional:
+                kt *= _adapt(xs, target_stretch) ** w
+        for k in range(n):
+            vel[k, 0] = (pos[k, 0] * L[0, 0] + pos[k, 1] * L[0, 1]) + dmean[3 * k]
+            vel[k, 1] = (pos[k, 0] * L[1, 0] + pos[k, 1] * L[1, 1]) + dmean[3 * k + 1]
+            angle[k] = angle[k] + (omega_inf + dmean[3 * k + 2]) * dt
+            omega[k] = omega_inf + dmean[3 * k + 2]
+            pos[k, 0] = new_pos[k, 0]
+            pos[k, 1] = new_pos[k, 1]
+            image[k, 0] += shift[k, 0]
+            image[k, 1] += shift[k, 1]
+        if frictional:
+            xi0[:, :] = xi_new
+        h = hd
+        t = t_new
+        strain = strain + strain_per_time * dt
+        step += 1
+        done += 1
+        clock_io[2] = dt
+        # --- the run loop's stops ---------------------------------------------------------
+        eps = 1e-12
+        if math.isfinite(strain_target) and strain >= strain_target - eps * max(1.0, strain_target):
+            stop = STOP_TARGET
+            break
+        if math.isfinite(time_target) and t >= time_target - eps * max(1.0, time_target):
+            stop = STOP_TARGET
+            break
+        if (t if quiescent else strain) >= clock_due:
+            stop = STOP_DUE
+            break
+    for q in range(3 * n):
+        delta_out[q] = dmean[q] if done > 0 else delta_out[q]
+    h_io[:, :] = h
+    stretch_io[:, :] = xi0
+    k_io[0], k_io[1] = kn, kt
+    clock_io[0], clock_io[1] = t, strain
+    step_io[0] = step
+    out_i[0] = done
+    out_i[1] = stop
+    if stop != STOP_GENERIC:
+        out_i[2] = 0

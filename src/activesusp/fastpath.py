@@ -1,0 +1,194 @@
+"""Skip what a scene does not need: the fused step of diagonal contact scenes (issue 6).
+
+:class:`FusedContactSteps` runs the common predictor-corrector step of a scene made of
+``stokes_drag``, ``active_torque`` and one dashpot-free ``normal_contact`` or
+``frictional_contact``, in simple shear at a constant rate or without flow, as the compiled
+loop :func:`activesusp._kernels.fused.pc_steps`: the paper's contact-only ablation and the
+excluded-volume-only scene. The arithmetic is that of :meth:`Simulation.step` (the same
+kernels, in the same order), and every exceptional step (a neighbour-list rebuild, a
+Lees-Edwards reduction, the shortened last step, a rejected predictor, a failure) is left to
+the generic step, which handles and diagnoses it; so the trajectory agrees with the generic
+path to round-off (``tests/kernels/test_fused.py``) and every error message is the same.
+
+It is used automatically when :meth:`eligible` finds nothing against it
+(``Simulation(..., fast_path=False)`` turns it off). Observers keep their schedules: the loop
+stops after the step at which the first one is due (an observer's ``next_due(sim)``, the
+output clock at which it fires; one without it is treated as due every step).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+
+from ._kernels import fused as K
+from ._kernels.cells import pair_geometry
+from .box import Box
+
+
+def _kinds():
+    from .flows.quiescent import Quiescent
+    from .flows.simple_shear import SimpleShear
+    from .interactions import ActiveTorque, FrictionalContact, NormalContact, StokesDrag
+
+    return (SimpleShear, Quiescent), (StokesDrag, ActiveTorque), (NormalContact, FrictionalContact)
+
+
+def ineligible(sim) -> str | None:
+    """Why ``sim`` cannot take the fused step (None: it can)."""
+    from .solve import DiagonalSolver
+
+    flows, one_body, contacts = _kinds()
+    if sim.integrator.integrator != "pc":
+        return "the fused step is the predictor-corrector's (run.integrator = 'pc')"
+    if type(sim.flow) not in flows:
+        return f"flow '{sim.flow.name}' (simple shear or no flow only)"
+    if sim._protocols:
+        return "a protocol changes the rate or the torque"
+    if not isinstance(sim.solver, DiagonalSolver):
+        return "the solve is not diagonal"
+    if sim.neighbors is None:
+        return "no pair interaction"
+    cont = [i for i in sim.interactions if type(i) in contacts]
+    others = [i for i in sim.interactions if type(i) not in contacts]
+    if len(cont) != 1:
+        return "not exactly one contact interaction"
+    if any(type(i) not in one_body for i in others):
+        return "an interaction other than stokes_drag, active_torque and one contact"
+    c = cont[0]
+    if c.spec.gamma_n != 0.0 or getattr(c.spec, "gamma_t", 0.0) != 0.0:
+        return "contact dashpots"
+    return None
+
+
+class FusedContactSteps:
+    """The fused loop bound to one simulation (see the module docstring)."""
+
+    #: steps per call at most (the run loop checks for SIGINT/SIGTERM and updates the
+    #: progress bar between calls)
+    chunk = 2000
+
+    def __init__(self, sim):
+        self.sim = sim
+        _, _, contacts = _kinds()
+        self.contact = next(i for i in sim.interactions if type(i) in contacts)
+        self.frictional = bool(self.contact.frictional)
+        self.quiescent = sim.flow.strain_increment(1.0, 1.0) == 0.0
+        #: fused steps taken, and how often the loop handed a step to the generic path, by reason
+        self.steps = 0
+        self.handed_over: dict[str, int] = {}
+        #: the largest overlap / a at the end of any step of the last call (0 if none)
+        self.chunk_max_overlap = 0.0
+        self._parts = None
+
+    def _hand_over(self, reason: str):
+        self.handed_over[reason] = self.handed_over.get(reason, 0) + 1
+
+    def _constant_parts(self, ctx):
+        """One-body resistance (N, 3) and right-hand side (F0, T0) of the non-contact
+        interactions (constant: no protocols); None if a block is not diagonal."""
+        sim = self.sim
+        n = ctx.n
+        diag = np.zeros((n, 3, 3))
+        F0, T0 = np.zeros((n, 2)), np.zeros(n)
+        for inter in sim.interactions:
+            if inter is self.contact:
+                continue
+            if inter.one_body_resistance:
+                inter.resistance(ctx, diag, None, F0, T0)
+            if inter.rhs:
+                inter.forces(ctx, F0, T0)
+        drag = np.ascontiguousarray(np.diagonal(diag, axis1=1, axis2=2))
+        off = diag.copy()
+        off[:, [0, 1, 2], [0, 1, 2]] = 0.0
+        if np.any(off != 0.0) or not np.all((drag > 0.0) & np.isfinite(drag)):
+            return None
+        if not (np.all(np.isfinite(F0)) and np.all(np.isfinite(T0))):
+            return None
+        return drag, F0, T0
+
+    def advance(self, strain_target, time_target, max_steps, clock_due):
+        """Fused steps from the current state; returns (steps done, stop code of
+        :mod:`activesusp._kernels.fused`)."""
+        sim = self.sim
+        nl = sim.neighbors
+        if nl._s0 is None or max_steps <= 0:
+            self._hand_over("neighbour list rebuild" if nl._s0 is None else "step budget")
+            return 0, K.STOP_GENERIC
+        st = sim.state
+        ctx = sim.context(refresh_pairs=False)
+        if self._parts is None or self._parts[0] is not st.radius:
+            # constant without protocols (and for fixed radii): computed once
+            self._parts = (st.radius, self._constant_parts(ctx))
+        parts = self._parts[1]
+        if parts is None:
+            self._hand_over("one-body part not diagonal or not finite")
+            return 0, K.STOP_GENERIC
+        drag, F0, T0 = parts
+        c = self.contact
+        ex = st.extra
+        k = ex[f"{c.name}.k"]
+        if self.frictional:
+            stretch = np.array(c.stretch(ctx), dtype=np.float64, copy=True)
+            mu = float(c.spec.mu)
+            target_stretch = float(c.spec.target_stretch)
+        else:
+            stretch = np.zeros((ctx.pi.shape[0], 2))
+            mu, target_stretch = math.inf, 1.0
+        new = copy.copy(st)  # the kernel writes these in place: never the arrays of st
+        new.pos = np.array(st.pos, dtype=np.float64, copy=True)
+        new.image = np.array(st.image, dtype=np.int64, copy=True)
+        new.angle = np.array(st.angle, dtype=np.float64, copy=True)
+        new.vel = np.array(st.vel, dtype=np.float64, copy=True)
+        new.omega = np.array(st.omega, dtype=np.float64, copy=True)
+        h = np.array(st.box.h, dtype=np.float64, copy=True)
+        delta = np.array(sim.delta, dtype=np.float64, copy=True)
+        clock = np.array([st.time, st.strain, 0.0])
+        step = np.array([st.step], dtype=np.int64)
+        prev_pos, prev_h, prev_clock = np.empty_like(new.pos), np.empty((2, 2)), np.zeros(3)
+        out = np.zeros(3, dtype=np.int64)
+        out_f = np.zeros(1)
+        integ = sim.integrator
+        K.pc_steps(new.pos, new.image, new.angle, new.vel, new.omega, delta, h, st.radius, ctx.pi, ctx.pj,
+                   stretch, k, F0, T0, drag, float(ctx.rate), self.frictional, mu, c.spec.stiffness == "auto",
+                   float(c.spec.target_overlap), target_stretch, nl._s0, nl._h0inv,
+                   float(nl._cutoff + nl._skin), float(nl._skin), float(integ.dt or 0.0),
+                   float(integ.max_displacement), float(integ.dt_min), float(integ.dt_max), float(sim.max_overlap),
+                   clock, step, float(strain_target), float(time_target), float(clock_due), self.quiescent,
+                   int(max_steps), prev_pos, prev_h, prev_clock, out, out_f)
+        done, stop = int(out[0]), int(out[1])
+        self.chunk_max_overlap = float(out_f[0]) if done else 0.0
+        if stop == K.STOP_GENERIC:
+            self._hand_over(K.GENERIC_REASONS[int(out[2])])
+        self.steps += done
+        if done == 0:
+            return 0, stop
+        new.box = Box(h)
+        new.time, new.strain, new.step = float(clock[0]), float(clock[1]), int(step[0])
+        if self.frictional:
+            ex[f"{c.name}.stretch"] = stretch  # a new array (histories are replaced, never written)
+            c._aligned = (ctx.pi, ex[f"{c.name}.keys"])
+        sim.state = new
+        sim.delta = delta
+        sim.steps_run += done
+        pbox = Box(prev_h)
+        rij, dist = pair_geometry(prev_pos, pbox.h, pbox.hinv, ctx.pi, ctx.pj)
+        sim.ctx = type(ctx)(
+            pos=prev_pos, radius=st.radius, h=pbox.h, hinv=pbox.hinv, L=ctx.L, rate=ctx.rate,
+            strain=float(prev_clock[1]), time=float(prev_clock[0]), step=int(prev_clock[2]), pi=ctx.pi, pj=ctx.pj,
+            rij=rij, dist=dist, pairs_version=ctx.pairs_version, dt=float(clock[2]),
+        )
+        return done, stop
+
+
+def next_due(observers, sim) -> float:
+    """The output clock at which the first observer fires (-inf: one without ``next_due``)."""
+    due = math.inf
+    for obs in observers:
+        f = getattr(obs, "next_due", None)
+        if f is None:
+            return -math.inf
+        due = min(due, float(f(sim)))
+    return due

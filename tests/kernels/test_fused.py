@@ -1,0 +1,225 @@
+"""The fused step of diagonal contact scenes (activesusp.fastpath, _kernels/fused.py) against
+its reference, the generic :meth:`Simulation.step`: the same trajectory to round-off, the
+same observer rows, the same failures, and every exceptional step handed over.
+
+The generic path is the NumPy reference here: it calls the same contact kernels through the
+plugin interface, one Python step at a time (``Simulation(..., fast_path=False)``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from activesusp import fastpath
+from activesusp.scene import Scene
+from activesusp.simulation import SimulationError
+
+# round-off grows slowly along a contact trajectory (a position difference of one ulp is
+# amplified by k_n / drag ~ 2000 in the next velocities); after a few hundred steps the two
+# paths differ by ~1e-12 a. A logic difference (a missed term, a stretch not rotated, a
+# step taken with another dt) shows at 1e-4 or more after a single step.
+ATOL = 1e-8
+
+
+def scene(contact="frictional_contact", n=80, phi=0.5, torque=20.0, rate=1.0, run=None, flow=None, **cparams):
+    inter = {"stokes_drag": {}, contact: dict(cparams), "active_torque": {"torque": torque}}
+    if flow == "quiescent":
+        inter["active_torque"] = {"torque_abs": torque}
+    return Scene.from_dict({
+        "system": {"n": n, "phi": phi, "seed": 3},
+        "flow": {"kind": "quiescent"} if flow == "quiescent" else {"kind": "simple_shear", "rate": rate},
+        "interactions": inter, "run": {"time" if flow == "quiescent" else "strain": 1.0, **(run or {})},
+    })
+
+
+def pair(sc, observers=()):
+    fused = sc.build_simulation(observers=list(observers))
+    generic = sc.build_simulation()
+    generic.fast_path = None
+    assert fused.fast_path is not None, fused.fast_path_skipped
+    return fused, generic
+
+
+def assert_same_state(a, b, contact):
+    sa, sb = a.state, b.state
+    assert sa.step == sb.step
+    assert sa.time == pytest.approx(sb.time, rel=1e-12, abs=1e-14)
+    assert sa.strain == pytest.approx(sb.strain, rel=1e-12, abs=1e-14)
+    np.testing.assert_array_equal(sa.image, sb.image)
+    np.testing.assert_allclose(sa.pos, sb.pos, rtol=0, atol=ATOL)
+    np.testing.assert_allclose(sa.box.h, sb.box.h, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(sa.angle, sb.angle, rtol=0, atol=ATOL)
+    np.testing.assert_allclose(sa.vel, sb.vel, rtol=0, atol=1e-5)  # = pos-sensitive forces / drag
+    np.testing.assert_allclose(sa.omega, sb.omega, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(a.delta, b.delta, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(sa.extra[f"{contact}.k"], sb.extra[f"{contact}.k"], rtol=1e-10)
+    if contact == "frictional_contact":
+        ka, kb = sa.extra[f"{contact}.keys"], sb.extra[f"{contact}.keys"]
+        np.testing.assert_array_equal(ka, kb)
+        np.testing.assert_allclose(sa.extra[f"{contact}.stretch"], sb.extra[f"{contact}.stretch"], rtol=0, atol=ATOL)
+
+
+CASES = {
+    "friction mu=inf, auto": dict(contact="frictional_contact", mu=math.inf),
+    "friction mu=0.3 (sliding)": dict(contact="frictional_contact", mu=0.3),
+    "friction, fixed stiffness": dict(contact="frictional_contact", kn=3000.0, stiffness="fixed"),
+    "normal contact": dict(contact="normal_contact"),
+    "negative rate, torque -60": dict(contact="frictional_contact", rate=-1.0, torque=-60.0),
+    "dense phi=0.7": dict(contact="frictional_contact", phi=0.7, mu=1.0),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_fused_trajectory_matches_generic(case):
+    kw = dict(CASES[case])
+    contact = kw["contact"]
+    a, b = pair(scene(**kw))
+    a.run(strain=0.12)
+    b.run(strain=0.12)
+    assert a.state.step > 100
+    assert_same_state(a, b, contact)
+    # the fused loop took the steps (not the generic path throughout)
+    assert a.fast_path.steps >= 0.8 * a.state.step, a.fast_path.handed_over
+
+
+def test_fused_with_fixed_dt_and_quiescent_flow():
+    sc = scene(flow="quiescent", torque=15.0, run={"dt": 2e-4})
+    a, b = pair(sc)
+    a.run(time=0.05)
+    b.run(time=0.05)
+    assert a.state.step == 250
+    assert_same_state(a, b, "frictional_contact")
+    assert a.fast_path.steps >= 240
+
+
+def test_lees_edwards_reduction_and_rebuilds_are_handed_over():
+    """Past strain 1/2 the tilt is reduced (a generic step); the neighbour list is rebuilt
+    on the generic path too; the trajectories still agree."""
+    a, b = pair(scene(n=60, torque=5.0))
+    a.run(strain=0.7)
+    b.run(strain=0.7)
+    assert_same_state(a, b, "frictional_contact")
+    over = a.fast_path.handed_over
+    assert over.get("Lees-Edwards reduction", 0) >= 1
+    assert over.get("neighbour list rebuild", 0) >= 1
+    assert over.get("shortened last step", 0) >= 1
+    assert abs(a.state.box.h[0, 1]) <= 0.5 * a.state.box.h[0, 0]
+
+
+def test_observer_schedules_and_rows_are_the_same(tmp_path):
+    from activesusp.observe import Checkpointer, RheologyTable
+
+    sc = scene(n=60)
+    ta, tb = RheologyTable(tmp_path / "a.csv", 0.01), RheologyTable(tmp_path / "b.csv", 0.01)
+    a = sc.build_simulation(observers=[ta, Checkpointer(tmp_path / "a.npz", 0.02)])
+    b = sc.build_simulation(observers=[tb])
+    b.fast_path = None
+    a.run(strain=0.1)
+    b.run(strain=0.1)
+    ra = np.genfromtxt(tmp_path / "a.csv", delimiter=",", names=True)
+    rb = np.genfromtxt(tmp_path / "b.csv", delimiter=",", names=True)
+    assert ra.dtype.names == rb.dtype.names
+    np.testing.assert_array_equal(ra["step"], rb["step"])  # written after the same steps
+    assert len(ra) == 11
+    for name in ra.dtype.names:
+        np.testing.assert_allclose(ra[name], rb[name], rtol=1e-6, atol=1e-9, err_msg=name)
+    assert a.fast_path.steps > 0.8 * a.state.step
+
+
+def test_observer_without_next_due_sees_every_step():
+    seen = []
+
+    class EveryStep:
+        def start(self, sim):
+            pass
+
+        def observe(self, sim):
+            seen.append((sim.state.step, sim.ctx.step, sim.ctx.dt))
+
+        def finish(self, sim, status):
+            pass
+
+    a, b = pair(scene(n=60), observers=[EveryStep()])
+    a.run(steps=40)
+    b.run(steps=40)
+    assert [s[0] for s in seen] == list(range(1, 41))
+    assert [s[1] for s in seen] == list(range(0, 40))  # ctx: the start of the step just taken
+    assert all(s[2] > 0 for s in seen)
+    assert_same_state(a, b, "frictional_contact")
+
+
+def test_restart_continues_bit_for_bit(tmp_path):
+    """Chunk boundaries (observers, checkpoints) do not change the arithmetic: a run split
+    in two equals the run in one piece exactly."""
+    a = scene(n=60).build_simulation()
+    a.run(strain=0.1)
+    b = scene(n=60).build_simulation()
+    b.run(steps=37)  # (a run to a strain would end on a shortened step: another sequence)
+    b.run(strain=0.1)
+    np.testing.assert_array_equal(a.state.pos, b.state.pos)
+    np.testing.assert_array_equal(a.state.extra["frictional_contact.stretch"], b.state.extra["frictional_contact.stretch"])
+    assert a.state.step == b.state.step
+
+
+def test_hard_overlap_failure_is_the_generic_diagnostic():
+    """Soft fixed springs under a strong torque: the overlap passes the hard bound; the
+    fused loop hands the step over, so the error (kind, step, particles, text) is the
+    generic path's."""
+    sc = scene(n=60, phi=0.6, torque=140.0, kn=20.0, stiffness="fixed")
+    a, b = pair(sc)
+    with pytest.raises(SimulationError) as ea:
+        a.run(strain=1.0)
+    with pytest.raises(SimulationError) as eb:
+        b.run(strain=1.0)
+    assert ea.value.kind == eb.value.kind == "overlap"
+    assert ea.value.step == eb.value.step
+    assert ea.value.particles == eb.value.particles
+    assert str(ea.value) == str(eb.value)
+
+
+def test_gap_monitor_sees_the_fused_steps():
+    from activesusp.testing.envelope import GapMonitor
+
+    ma, mb = GapMonitor(), GapMonitor()
+    sc = scene(n=60, torque=60.0)
+    a = sc.build_simulation(observers=[ma])
+    b = sc.build_simulation(observers=[mb])
+    b.fast_path = None
+    a.run(strain=0.1)
+    b.run(strain=0.1)
+    assert a.fast_path.steps > 0.8 * a.state.step
+    assert mb.max_overlap > 0.002  # in contact
+    # the fused loop reports the end of every step; the generic monitor sees every start
+    # (a superset of the generic monitor's instants, the same trajectory to round-off)
+    assert ma.max_overlap >= mb.max_overlap - 1e-9
+    assert ma.max_overlap == pytest.approx(mb.max_overlap, rel=0.05)
+
+
+@pytest.mark.parametrize("change, reason", [
+    ({"interactions": {"stokes_drag": {}, "lubrication": {}, "frictional_contact": {}}}, "not diagonal"),
+    ({"interactions": {"stokes_drag": {}, "frictional_contact": {"gamma_n": 1.0}}}, "not diagonal"),
+    ({"run": {"strain": 1.0, "integrator": "euler"}}, "predictor-corrector"),
+    ({"flow": {"kind": "planar_extension", "rate": 0.5}}, "planar_extension"),
+    ({"flow": {"kind": "simple_shear", "rate": {"of": "strain", "kind": "steps", "at": [0, 1], "values": [1.0, -1.0]}}},
+     "protocol"),
+])
+def test_scenes_that_keep_the_generic_step(change, reason):
+    d = {"system": {"n": 60, "phi": 0.5, "seed": 3}, "flow": {"kind": "simple_shear", "rate": 1.0},
+         "interactions": {"stokes_drag": {}, "frictional_contact": {}, "active_torque": {"torque": 20.0}},
+         "run": {"strain": 1.0}}
+    d.update(change)
+    sim = Scene.from_dict(d).build_simulation()
+    assert sim.fast_path is None
+    assert reason in sim.fast_path_skipped
+
+
+def test_fast_path_off_by_argument():
+    from activesusp import Simulation
+
+    base = scene(n=60).build_simulation()
+    sim = Simulation(base.state, base.flow, base.interactions, fast_path=False)
+    assert sim.fast_path is None and sim.fast_path_skipped == "fast_path=False"
+    assert fastpath.ineligible(base) is None
