@@ -78,6 +78,8 @@ class FusedContactSteps:
         self.quiescent = sim.flow.strain_increment(1.0, 1.0) == 0.0
         #: fused steps taken, and how often the loop handed a step to the generic path, by reason
         self.steps = 0
+        #: predictions rejected and retried shorter inside the fused loop
+        self.retries = 0
         self.handed_over: dict[str, int] = {}
         #: the largest overlap / a at the end of any step of the last call (0 if none)
         self.chunk_max_overlap = 0.0
@@ -149,7 +151,7 @@ class FusedContactSteps:
         step = np.array([st.step], dtype=np.int64)
         prev_pos, prev_h, prev_clock = np.empty_like(new.pos), np.empty((2, 2)), np.zeros(3)
         out = np.zeros(3, dtype=np.int64)
-        out_f = np.zeros(1)
+        out_f = np.zeros(2)
         integ = sim.integrator
         K.pc_steps(new.pos, new.image, new.angle, new.vel, new.omega, delta, h, st.radius, ctx.pi, ctx.pj,
                    stretch, k, F0, T0, drag, float(ctx.rate), self.frictional, mu, c.spec.stiffness == "auto",
@@ -160,6 +162,7 @@ class FusedContactSteps:
                    int(max_steps), prev_pos, prev_h, prev_clock, out, out_f)
         done, stop = int(out[0]), int(out[1])
         self.chunk_max_overlap = float(out_f[0]) if done else 0.0
+        self.retries += int(out_f[1])
         if stop == K.STOP_GENERIC:
             self._hand_over(K.GENERIC_REASONS[int(out[2])])
         self.steps += done

@@ -38,8 +38,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .cells import max_fractional_displacement, pair_geometry, reduced_basis
-from .contact import advance_stretch, contact_springs, contact_stats, max_slip_speed
+from .cells import pair_geometry, reduced_basis
+from .contact import _slip_velocity, advance_stretch, contact_springs, contact_stats
 
 #: the time over which one stiffness-adaptation factor applies (interactions.contact.ADAPT_DT)
 ADAPT_DT = 2e-3
@@ -49,7 +49,8 @@ STOP_BUDGET, STOP_GENERIC, STOP_TARGET, STOP_DUE = 0, 1, 2, 3
 GENERIC_REASONS = {0: "", 1: "box too small for the pair range", 2: "neighbour list rebuild", 3: "non-finite velocities",
                    4: "non-finite speed", 5: "step under dt_min", 6: "shortened last step", 7: "Lees-Edwards reduction",
                    8: "predicted overlap beyond the hard bound", 9: "non-finite predicted velocities",
-                   10: "predictor rejected 16 times", 11: "overlap beyond the hard bound"}
+                   10: "predictor rejected 16 times", 11: "overlap beyond the hard bound",
+                   12: "a pair moved more than the near-pair margin"}
 
 
 @njit(cache=True)
@@ -89,80 +90,108 @@ def _sheared(h, rate, dt):
 
 
 @njit(cache=True)
-def _solve(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, delta):
-    """Springs plus the constant part, divided by the drag: ``delta`` (3N,). Returns whether
-    every force and velocity is finite."""
+def _solve(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, delta, F, T):
+    """Springs plus the constant part, divided by the drag: ``delta`` (3N,). ``F`` (N, 2),
+    ``T`` (N,) are zeroed work arrays (left zeroed). Returns (every value finite, the
+    largest |Delta_U|)."""
     n = radius.shape[0]
-    F = np.zeros((n, 2))
-    T = np.zeros(n)
     fn = np.empty(pi.shape[0])
     ft = np.empty((pi.shape[0], 2))
     contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, fn, ft)
     ok = True
+    m = 0.0
     for k in range(n):
         fx = F[k, 0] + F0[k, 0]
         fy = F[k, 1] + F0[k, 1]
         tz = T[k] + T0[k]
-        delta[3 * k] = fx / drag[k, 0]
-        delta[3 * k + 1] = fy / drag[k, 1]
-        delta[3 * k + 2] = tz / drag[k, 2]
-        if not (math.isfinite(delta[3 * k]) and math.isfinite(delta[3 * k + 1]) and math.isfinite(delta[3 * k + 2])):
+        F[k, 0] = 0.0
+        F[k, 1] = 0.0
+        T[k] = 0.0
+        dx = fx / drag[k, 0]
+        dy = fy / drag[k, 1]
+        dw = tz / drag[k, 2]
+        delta[3 * k] = dx
+        delta[3 * k + 1] = dy
+        delta[3 * k + 2] = dw
+        if not (math.isfinite(dx) and math.isfinite(dy) and math.isfinite(dw)):
             ok = False
-    return ok
+        v = dx * dx + dy * dy
+        if v > m:
+            m = v
+    return ok, math.sqrt(m)
 
 
 @njit(cache=True)
-def _speed(pi, pj, rij, dist, radius, delta, L, frictional, affine):
-    """The speed the step resolves (Simulation._speed): the fastest particle, the fastest
-    contact slip (friction only), plus ``affine`` = ||L|| a_max when pairs interact."""
-    m = 0.0
-    for k in range(radius.shape[0]):
-        v = delta[3 * k] ** 2 + delta[3 * k + 1] ** 2
-        if v > m:
-            m = v
-    v = math.sqrt(m)
-    if frictional:
-        v = max(v, max_slip_speed(pi, pj, rij, dist, radius, delta, L))
+def _speed(pi, pj, rij, dist, radius, delta, L, frictional, affine, vmax):
+    """The speed the step resolves (Simulation._speed): the fastest particle ``vmax``, the
+    fastest contact slip (friction only), plus ``affine`` = ||L|| a_max (pairs interact)."""
+    v = vmax
+    if frictional:  # contact.max_slip_speed, without its per-pair arrays
+        for p in range(pi.shape[0]):
+            i = pi[p]
+            j = pj[p]
+            ai = radius[i]
+            aj = radius[j]
+            d = dist[p]
+            if d - ai - aj >= 0.0:
+                continue
+            rx = rij[p, 0]
+            ry = rij[p, 1]
+            _, ut = _slip_velocity(i, j, rx, ry, rx / d, ry / d, ai, aj, delta, L)
+            if abs(ut) > v:
+                v = abs(ut)
     return v + affine
 
 
 @njit(cache=True)
-def _advance(pos, h, delta, dt, rate, s_out):
+def _advance(pos, h, delta, dt, rate, wrapped, shift):
     """Positions after a predictor-corrector step of ``dt`` (Simulation._advance_positions):
-    ``s = h^-1 x + h_mid^-1 Delta dt`` in the cell at mid-step, mapped by the cell at the
-    end. Writes the (unwrapped) positions into ``s_out`` and returns the end cell."""
+    ``s = h^-1 x + h_mid^-1 Delta dt`` in the cell at mid-step, ``x = h_end s``, then wrapped
+    into the end cell as Box.wrap does (``shift``: the image change). Returns the end cell."""
     hinv = _inv2(h)
     mid = _inv2(_sheared(h, rate, 0.5 * dt))
     hd = _sheared(h, rate, dt)
+    hdinv = _inv2(hd)
     for k in range(pos.shape[0]):
         x, y = pos[k, 0], pos[k, 1]
         dx, dy = delta[3 * k], delta[3 * k + 1]
         s0 = (x * hinv[0, 0] + y * hinv[0, 1]) + (dx * mid[0, 0] + dy * mid[0, 1]) * dt
         s1 = (x * hinv[1, 0] + y * hinv[1, 1]) + (dx * mid[1, 0] + dy * mid[1, 1]) * dt
-        s_out[k, 0] = s0 * hd[0, 0] + s1 * hd[0, 1]
-        s_out[k, 1] = s0 * hd[1, 0] + s1 * hd[1, 1]
-    return hd
-
-
-@njit(cache=True)
-def _wrap(x, h, wrapped, shift):
-    """Box.wrap: fold ``x`` into the cell ``h`` (s in [0, 1)); ``shift`` the image change."""
-    hinv = _inv2(h)
-    for k in range(x.shape[0]):
-        s0 = x[k, 0] * hinv[0, 0] + x[k, 1] * hinv[0, 1]
-        s1 = x[k, 0] * hinv[1, 0] + x[k, 1] * hinv[1, 1]
-        i0 = math.floor(s0)
-        i1 = math.floor(s1)
+        x = s0 * hd[0, 0] + s1 * hd[0, 1]
+        y = s0 * hd[1, 0] + s1 * hd[1, 1]
+        s0 = x * hdinv[0, 0] + y * hdinv[0, 1]
+        s1 = x * hdinv[1, 0] + y * hdinv[1, 1]
+        i0 = np.floor(s0)
+        i1 = np.floor(s1)
         s0 -= i0
         s1 -= i1
         if s0 >= 1.0:
             s0 -= 1.0
         if s1 >= 1.0:
             s1 -= 1.0
-        wrapped[k, 0] = s0 * h[0, 0] + s1 * h[0, 1]
-        wrapped[k, 1] = s0 * h[1, 0] + s1 * h[1, 1]
+        wrapped[k, 0] = s0 * hd[0, 0] + s1 * hd[0, 1]
+        wrapped[k, 1] = s0 * hd[1, 0] + s1 * hd[1, 1]
         shift[k, 0] = np.int64(i0)
         shift[k, 1] = np.int64(i1)
+    return hd
+
+
+@njit(cache=True)
+def _displacement_since(pos, h, s0_list):
+    """max_k |h wrap(h^-1 x_k - s0_k)| (NeighborList._needs_rebuild, in one pass)."""
+    hinv = _inv2(h)
+    m = 0.0
+    for k in range(pos.shape[0]):
+        d0 = pos[k, 0] * hinv[0, 0] + pos[k, 1] * hinv[0, 1] - s0_list[k, 0]
+        d1 = pos[k, 0] * hinv[1, 0] + pos[k, 1] * hinv[1, 1] - s0_list[k, 1]
+        d0 -= np.rint(d0)
+        d1 -= np.rint(d1)
+        x = h[0, 0] * d0 + h[0, 1] * d1
+        y = h[1, 0] * d0 + h[1, 1] * d1
+        r = x * x + y * y
+        if r > m:
+            m = r
+    return math.sqrt(m)
 
 
 @njit(cache=True)
@@ -219,7 +248,7 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
     receive the start of the last step (its geometry, for the observers' context). out_i =
     (steps done, kind of the last stop, why the generic step is needed: GENERIC_REASONS);
     out_f[0] = the largest overlap (relative to the smaller radius) at the end of any step
-    taken.
+    taken, out_f[1] = the number of predictor retries (rejected predictions).
     """
     n = pos.shape[0]
     L = np.zeros((2, 2))
@@ -233,9 +262,10 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
     delta = np.empty(3 * n)
     delta_p = np.empty(3 * n)
     dmean = np.empty(3 * n)
-    x_p = np.empty((n, 2))
     pos_p = np.empty((n, 2))
-    x_n = np.empty((n, 2))
+    new_pos = np.empty((n, 2))
+    Fw = np.zeros((n, 2))
+    Tw = np.zeros(n)
     shift = np.empty((n, 2), dtype=np.int64)
     shift_p = np.empty((n, 2), dtype=np.int64)
     t, strain = clock_io[0], clock_io[1]
@@ -244,9 +274,13 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
     done = 0
     stop = STOP_BUDGET
     out_f[0] = 0.0
+    out_f[1] = 0.0
+    full_pi, full_pj = pi, pj
     P = pi.shape[0]
-    xi_p = np.zeros((P, 2))
-    xi_new = np.zeros((P, 2))
+    sel = np.empty(P, dtype=np.int64)
+    # the near-pair margin (see the check after the predictor): an adaptive step moves a
+    # pair by at most ~6 max_displacement relative to each other
+    near = max(10.0 * max_displacement, 0.02) if dt_fixed == 0.0 else max(0.05, 10.0 * max_displacement)
     while done < max_steps:
         # --- the start of the step: would the generic context rebuild the list? -----------
         hr, _ = reduced_basis(h)
@@ -257,11 +291,7 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
             out_i[2] = 1
             break
         hinv = _inv2(h)
-        s = np.empty((n, 2))
-        for k in range(n):
-            s[k, 0] = pos[k, 0] * hinv[0, 0] + pos[k, 1] * hinv[0, 1]
-            s[k, 1] = pos[k, 0] * hinv[1, 0] + pos[k, 1] * hinv[1, 1]
-        d_max = max_fractional_displacement(s, s0_list, h)
+        d_max = _displacement_since(pos, h, s0_list)
         hh = np.empty((2, 2))
         for a in range(2):
             for b in range(2):
@@ -270,12 +300,29 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
             stop = STOP_GENERIC
             out_i[2] = 2
             break
-        rij, dist = pair_geometry(pos, h, hinv, pi, pj)
-        if not _solve(pi, pj, rij, dist, radius, xi0, kn, kt, F0, T0, drag, delta):
+        rij_f, dist_f = pair_geometry(pos, h, hinv, full_pi, full_pj)
+        # the near pairs: only they can touch within this step (checked below); the others
+        # have no stretch and no force at any geometry of the step, so every pair kernel
+        # runs over the near pairs, in list order (the same sums as over the whole list)
+        m = 0
+        for q in range(P):
+            if dist_f[q] - radius[full_pi[q]] - radius[full_pj[q]] < near:
+                sel[m] = q
+                m += 1
+        idx = sel[:m]
+        pi = full_pi[idx]
+        pj = full_pj[idx]
+        rij = rij_f[idx]
+        dist = dist_f[idx]
+        xi_s = xi0[idx]
+        xi_p = np.zeros((m, 2))
+        xi_new = np.zeros((m, 2))
+        ok, vmax = _solve(pi, pj, rij, dist, radius, xi_s, kn, kt, F0, T0, drag, delta, Fw, Tw)
+        if not ok:
             stop = STOP_GENERIC
             out_i[2] = 3
             break
-        v = _speed(pi, pj, rij, dist, radius, delta, L, frictional, affine)
+        v = _speed(pi, pj, rij, dist, radius, delta, L, frictional, affine, vmax)
         if not math.isfinite(v):
             stop = STOP_GENERIC
             out_i[2] = 4
@@ -301,22 +348,24 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
         # (a predicted overlap beyond the hard bound halves dt; a predicted speed that the
         # step does not resolve (by more than 2x) shortens it to max_displacement / v_p)
         reason = 0
+        vmax_p = 0.0
         for attempt in range(16):
-            hd = _advance(pos, h, delta, dt, rate, x_p)
+            hd = _sheared(h, rate, dt)
             if not quiescent and abs(hd[0, 1]) > 0.5 * hd[0, 0]:
                 reason = 7  # a Lees-Edwards reduction in this step
                 break
-            _wrap(x_p, hd, pos_p, shift_p)
+            hd = _advance(pos, h, delta, dt, rate, pos_p, shift_p)
             hdinv = _inv2(hd)
             rij_p, dist_p = pair_geometry(pos_p, hd, hdinv, pi, pj)
             t_p = t + dt
             if frictional:
-                advance_stretch(pi, pj, rij, dist, rij_p, dist_p, radius, xi0, delta, L, dt, kn, kt, mu, xi_p)
+                advance_stretch(pi, pj, rij, dist, rij_p, dist_p, radius, xi_s, delta, L, dt, kn, kt, mu, xi_p)
             ov_p, xs_p, _ = contact_stats(pi, pj, dist_p, radius, xi_p)
             if ov_p > max_overlap:
                 if dt_fixed > 0.0 or attempt == 15:
                     reason = 8  # the generic step raises the diagnostic
                     break
+                out_f[1] += 1.0
                 dt = 0.5 * dt
                 continue
             kn_p, kt_p = kn, kt
@@ -325,17 +374,19 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
                 kn_p = kn * _adapt(ov_p, target_overlap) ** w
                 if frictional:
                     kt_p = kt * _adapt(xs_p, target_stretch) ** w
-            if not _solve(pi, pj, rij_p, dist_p, radius, xi_p, kn_p, kt_p, F0, T0, drag, delta_p):
+            ok, vmax_p = _solve(pi, pj, rij_p, dist_p, radius, xi_p, kn_p, kt_p, F0, T0, drag, delta_p, Fw, Tw)
+            if not ok:
                 reason = 9
                 break
             if dt_fixed > 0.0:
                 break
-            v_p = _speed(pi, pj, rij_p, dist_p, radius, delta_p, L, frictional, affine)
+            v_p = _speed(pi, pj, rij_p, dist_p, radius, delta_p, L, frictional, affine, vmax_p)
             if v_p * dt <= 2.0 * max_displacement:
                 break
             if attempt == 15:
                 reason = 10  # never accepted: the generic step decides
                 break
+            out_f[1] += 1.0
             dt = max_displacement / v_p
             if dt < dt_min:
                 reason = 5
@@ -344,15 +395,22 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
             stop = STOP_GENERIC
             out_i[2] = reason
             break
+        # no listed pair beyond `near` at the start can have come into contact: the relative
+        # displacement of a pair over the step is at most ||L|| |r| dt (affine) plus
+        # (1 + ||L|| dt / 2) 2 max|Delta| dt (the disturbance, mapped through the mid cell)
+        dmax = max(vmax, vmax_p)
+        lnorm = _norm2(L)
+        if lnorm * (r_list + skin) * dt + (1.0 + 0.5 * lnorm * dt) * 2.0 * dmax * dt >= near:
+            stop = STOP_GENERIC
+            out_i[2] = 12
+            break
         # --- corrector ----------------------------------------------------------------------
         for q in range(3 * n):
             dmean[q] = 0.5 * (delta[q] + delta_p[q])
-        hd = _advance(pos, h, dmean, dt, rate, x_n)
-        new_pos = np.empty((n, 2))
-        _wrap(x_n, hd, new_pos, shift)
+        hd = _advance(pos, h, dmean, dt, rate, new_pos, shift)
         rij_n, dist_n = pair_geometry(new_pos, hd, hdinv, pi, pj)
         if frictional:
-            xi_new = _heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi0, xi_p,
+            xi_new = _heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi_s, xi_p,
                                    delta, delta_p, L, dt, kn, kt, mu)
         ov, xs, _ = contact_stats(pi, pj, dist_n, radius, xi_new)
         if ov > max_overlap:
@@ -361,9 +419,6 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
             break
         # --- accept: commit the state ---------------------------------------------------
         out_f[0] = max(out_f[0], ov)
-        for k in range(n):
-            prev_pos[k, 0] = pos[k, 0]
-            prev_pos[k, 1] = pos[k, 1]
         prev_h[:, :] = h
         prev_clock[0], prev_clock[1], prev_clock[2] = t, strain, float(step)
         t_new = t + dt
@@ -373,6 +428,8 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
             if frictional:
                 kt *= _adapt(xs, target_stretch) ** w
         for k in range(n):
+            prev_pos[k, 0] = pos[k, 0]
+            prev_pos[k, 1] = pos[k, 1]
             vel[k, 0] = (pos[k, 0] * L[0, 0] + pos[k, 1] * L[0, 1]) + dmean[3 * k]
             vel[k, 1] = (pos[k, 0] * L[1, 0] + pos[k, 1] * L[1, 1]) + dmean[3 * k + 1]
             angle[k] = angle[k] + (omega_inf + dmean[3 * k + 2]) * dt
@@ -382,7 +439,9 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
             image[k, 0] += shift[k, 0]
             image[k, 1] += shift[k, 1]
         if frictional:
-            xi0[:, :] = xi_new
+            for q in range(m):
+                xi0[idx[q], 0] = xi_new[q, 0]
+                xi0[idx[q], 1] = xi_new[q, 1]
         h = hd
         t = t_new
         strain = strain + strain_per_time * dt
