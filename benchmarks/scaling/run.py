@@ -9,8 +9,14 @@ Scene kinds (phi = 0.5, T~_A = +20, gammadot = +1, monodisperse a = 1, seed 1):
   drag_torque   stokes_drag + active_torque: diagonal solve, no neighbour search
   contact       stokes_drag + frictional_contact (gamma_n = gamma_t = 0, auto stiffness,
                 mu = inf) + active_torque: diagonal solve + neighbour list
+  contact_generic  the contact scene with Simulation(fast_path=False): the generic step
+                (the contact scene takes the fused compiled step of activesusp.fastpath)
   full          stokes_drag + lubrication + frictional_contact + active_torque
                 (the demo's physics with mu = inf): sparse SPD solve (qdldl)
+
+Wall time and CPU time (time.process_time, robust to other jobs on a shared machine) are
+both recorded. The targets are measured twice: in the early window above and over strain
+1 to 1.5 after a warm-up to strain 1 ("steady"), where the steps per strain have settled.
 
 Method. Every simulation is built first and warmed up (numba compilation happens on the
 first steps; the random initial state relaxes) over ``warmup`` strain. Then ``rounds``
@@ -53,23 +59,33 @@ KINDS = {
     "full": {"stokes_drag": {}, "lubrication": {}, "frictional_contact": {"mu": float("inf")},
              "active_torque": {"torque": 20.0}},
 }
-NS = {"drag_torque": [500, 3000, 10000, 30000], "contact": [500, 3000, 10000, 30000], "full": [500, 3000, 10000]}
+KINDS["contact_generic"] = KINDS["contact"]  # the same scene on the generic step (fast_path=False)
+NS = {"drag_torque": [500, 3000, 10000, 30000], "contact": [500, 3000, 10000, 30000],
+      "contact_generic": [500, 3000, 10000], "full": [500, 3000, 10000]}
 # (warm-up strain, segment strain) per kind: drag_torque takes dt = dt_max (20 steps/strain)
-STRAIN = {"drag_torque": (1.0, 1.0), "contact": (0.2, 0.05), "full": (0.2, 0.05)}
+STRAIN = {"drag_torque": (1.0, 1.0), "contact": (0.2, 0.05), "contact_generic": (0.2, 0.05), "full": (0.2, 0.05)}
+# the targets again over a later, longer window (strain 1 to 1.5): steps/strain settle
+STEADY = (1.0, 0.5)
 TARGETS = {("full", 500): 2.0, ("full", 3000): 15.0, ("contact", 3000): 1.0}
 
 
 def build(kind, n):
     data = {"system": {"n": n, "phi": 0.5, "seed": 1}, "flow": {"kind": "simple_shear", "rate": 1.0},
             "interactions": KINDS[kind], "run": {"strain": 1.0}}
-    return Scene.from_dict(data).build_simulation()
+    sim = Scene.from_dict(data).build_simulation()
+    if kind == "contact_generic":
+        sim.fast_path = None
+    elif kind == "contact":
+        assert sim.fast_path is not None, sim.fast_path_skipped
+    return sim
 
 
 def segment(sim, strain):
     s0, k0 = sim.state.strain, sim.steps_run
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sim.run(strain=sim.state.strain + strain)
     dt = time.perf_counter() - t0
+    segment.cpu = time.process_time() - c0
     steps = sim.steps_run - k0
     return dt, steps, sim.state.strain - s0
 
@@ -104,13 +120,15 @@ def main():
             sim = build(kind, n)
             warm, _ = STRAIN[kind]
             segment(sim, warm)
-            cases[(kind, n)] = {"sim": sim, "dt": [], "steps": [], "ds": [], "build_warm_s": time.perf_counter() - t0}
+            cases[(kind, n)] = {"sim": sim, "dt": [], "cpu": [], "steps": [], "ds": [],
+                                "build_warm_s": time.perf_counter() - t0}
             print(f"built+warmed {kind} N={n}: {time.perf_counter() - t0:.1f} s, "
                   f"{sim.steps_run} steps to strain {sim.state.strain:.3g}", flush=True)
     for r in range(args.rounds):
         for key, c in cases.items():
             dt, steps, ds = segment(c["sim"], STRAIN[key[0]][1])
             c["dt"].append(dt)
+            c["cpu"].append(segment.cpu)
             c["steps"].append(steps)
             c["ds"].append(ds)
         print(f"round {r + 1}/{args.rounds} done at {time.perf_counter() - t_start:.0f} s", flush=True)
@@ -133,6 +151,7 @@ def main():
             "s_per_strain": s_per_step * steps_per_strain,
             "s_per_step_min": min(d / s for d, s in zip(c["dt"], c["steps"])),
             "s_per_step_max": max(d / s for d, s in zip(c["dt"], c["steps"])),
+            "cpu_s_per_step": statistics.median(d / s for d, s in zip(c["cpu"], c["steps"])),
             "pairs": npairs, "kn": kn, "tracemalloc_peak_MB": peak / 2**20,
             "warmup_strain": STRAIN[kind][0],
         })
@@ -150,20 +169,32 @@ def main():
         w.writeheader()
         w.writerows(rows)
     print(f"\nprocess ru_maxrss {maxrss:.0f} MB; measurement total {time.perf_counter() - t_start:.0f} s")
-    print("\n| kind | N | solver | steps/strain | ms/step (median [min, max]) | s/strain | pairs | tracemalloc peak MB |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("\n| kind | N | solver | steps/strain | ms/step (median [min, max]) | CPU ms/step | s/strain | pairs | tracemalloc peak MB |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['kind']} | {r['n']} | {r['solver']} | {r['steps_per_strain']:.4g} | "
               f"{1e3 * r['s_per_step']:.3g} [{1e3 * r['s_per_step_min']:.3g}, {1e3 * r['s_per_step_max']:.3g}] | "
-              f"{r['s_per_strain']:.3g} | {r['pairs']} | {r['tracemalloc_peak_MB']:.1f} |")
+              f"{1e3 * r['cpu_s_per_step']:.3g} | {r['s_per_strain']:.3g} | {r['pairs']} | {r['tracemalloc_peak_MB']:.1f} |")
     print("\n| kind | exponent b (s/step ~ N^b) | exponent (s/strain) |\n|---|---|---|")
     for k, (b, b2) in fits.items():
         print(f"| {k} | {b:.2f} | {b2:.2f} |")
-    print("\n| target | measured s/strain | met |\n|---|---|---|")
+    steady = {}
+    for (kind, n) in TARGETS:
+        if (kind, n) not in cases:
+            continue
+        sim = cases[(kind, n)]["sim"]
+        if sim.state.strain < STEADY[0]:
+            segment(sim, STEADY[0] - sim.state.strain)
+        dt, steps, ds = segment(sim, STEADY[1])
+        steady[(kind, n)] = (dt / ds, segment.cpu / ds, steps / ds, sim.state.strain)
+    print("\n| target | early window s/strain | steady s/strain (wall, CPU) | steady steps/strain | met (steady wall) |")
+    print("|---|---|---|---|---|")
     for (kind, n), tgt in TARGETS.items():
         r = next((r for r in rows if r["kind"] == kind and r["n"] == n), None)
-        if r:
-            print(f"| {kind} N={n} < {tgt} s/strain | {r['s_per_strain']:.3g} | {'yes' if r['s_per_strain'] < tgt else 'NO'} |")
+        if r and (kind, n) in steady:
+            w, c, sps, _ = steady[(kind, n)]
+            print(f"| {kind} N={n} < {tgt} s/strain | {r['s_per_strain']:.3g} | {w:.3g}, {c:.3g} | {sps:.4g} | "
+                  f"{'yes' if w < tgt else 'NO'} |")
     try:
         import matplotlib
 
