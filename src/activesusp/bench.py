@@ -6,11 +6,12 @@ strain::
 
     drag+torque    stokes_drag + active_torque                  diagonal solve, no pairs
     contact        + frictional_contact (no dashpots)           diagonal solve, pair forces
+                                                                (the fused compiled step)
     full           + lubrication (the demo)                     sparse SPD solve
 
 at N = 500 (``--full``: also N = 3000). Each case starts from a random configuration, takes a
 short warm-up (strain 0.01: JIT loading, first pair list; not timed), then runs in chunks of
-10 steps until its strain target or its time budget is reached. The early strain of a random start
+100 steps until its strain target or its time budget is reached. The early strain of a random start
 has fewer contacts than the steady state, so the full model costs somewhat more per strain
 in a long run; compare machines with the same command.
 
@@ -66,7 +67,7 @@ def time_case(kind: str, n: int, strain: float | None = None, seconds: float | N
     sim.run(strain=_WARMUP)
     w0, s0, g0 = sim.wall_time, sim.steps_run, sim.state.strain
     while sim.state.strain - g0 < target and sim.wall_time - w0 < budget:
-        sim.run(steps=10)  # by steps: no step is shortened to land on a strain
+        sim.run(steps=100)  # by steps: no step is shortened to land on a strain
     dg = sim.state.strain - g0
     dw = sim.wall_time - w0
     steps = sim.steps_run - s0
@@ -74,6 +75,7 @@ def time_case(kind: str, n: int, strain: float | None = None, seconds: float | N
         "case": kind,
         "n": int(n),
         "solver": type(sim.solver).__name__,
+        "step": "fused" if sim.fast_path is not None else "generic",
         "strain": float(dg),
         "steps": int(steps),
         "steps_per_strain": steps / dg if dg > 0 else math.nan,
@@ -90,7 +92,8 @@ def run_bench(quick: bool = True, n: int | None = None, strain: float | None = N
     n, strain, seconds : override the sizes, the strain per case and the time budget per case
         (for tests and quick checks).
 
-    Each row: ``case``, ``n``, ``solver`` (the class that solved), ``strain`` (timed),
+    Each row: ``case``, ``n``, ``solver`` (the class that solved), ``step`` ("fused": the
+    compiled step of :mod:`activesusp.fastpath`, or "generic"), ``strain`` (timed),
     ``steps``, ``steps_per_strain``, ``s_per_strain`` (wall seconds per unit strain),
     ``ms_per_step``.
     """
@@ -106,8 +109,8 @@ def run_bench(quick: bool = True, n: int | None = None, strain: float | None = N
 
 def format_table(rows: list[dict]) -> str:
     """A plain-text table of :func:`run_bench` rows."""
-    head = ("case", "N", "solver", "strain", "steps", "steps/strain", "s/strain", "ms/step")
-    body = [(r["case"], str(r["n"]), r["solver"], f"{r['strain']:.3g}", str(r["steps"]),
+    head = ("case", "N", "solver", "step", "strain", "steps", "steps/strain", "s/strain", "ms/step")
+    body = [(r["case"], str(r["n"]), r["solver"], r["step"], f"{r['strain']:.3g}", str(r["steps"]),
              f"{r['steps_per_strain']:.4g}", f"{r['s_per_strain']:.4g}", f"{r['ms_per_step']:.3g}") for r in rows]
     widths = [max(len(h), *(len(b[k]) for b in body)) if body else len(h) for k, h in enumerate(head)]
     line = "  ".join(h.ljust(w) for h, w in zip(head, widths))

@@ -12,6 +12,8 @@ def test_run_bench_tiny_has_every_case_with_positive_finite_numbers():
     solvers = {r["case"]: r["solver"] for r in rows}
     assert solvers["drag+torque"] == solvers["contact"] == "DiagonalSolver"
     assert solvers["full"] != "DiagonalSolver"
+    steps = {r["case"]: r["step"] for r in rows}
+    assert steps == {"drag+torque": "generic", "contact": "fused", "full": "generic"}
     for r in rows:
         assert r["n"] == 60
         assert r["steps"] > 0
