@@ -66,8 +66,9 @@ def ineligible(sim) -> str | None:
 class FusedContactSteps:
     """The fused loop bound to one simulation (see the module docstring)."""
 
-    #: steps per call at most (the run loop checks for SIGINT/SIGTERM and updates the
-    #: progress bar between calls)
+    #: steps per call at most: ~2e6 / N (10 to 2000), so that the run loop, which checks
+    #: for SIGINT/SIGTERM and updates the progress bar between calls, comes back within
+    #: about a second at any N
     chunk = 2000
 
     def __init__(self, sim):
@@ -76,6 +77,7 @@ class FusedContactSteps:
         self.contact = next(i for i in sim.interactions if type(i) in contacts)
         self.frictional = bool(self.contact.frictional)
         self.quiescent = sim.flow.strain_increment(1.0, 1.0) == 0.0
+        self.chunk = int(min(2000, max(10, 2_000_000 // max(sim.state.n, 1))))
         #: fused steps taken, and how often the loop handed a step to the generic path, by reason
         self.steps = 0
         #: predictions rejected and retried shorter inside the fused loop

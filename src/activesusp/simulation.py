@@ -520,17 +520,21 @@ class Simulation:
             for obs in self.observers:
                 obs.start(self)
             generic_next = False
+            fused = self.fast_path
+            if fused is not None:
+                from .fastpath import ineligible, next_due
+
+                if ineligible(self) is not None:  # the integrator, solver or flow was changed
+                    fused = None
             while not self._target_reached(strain, time, steps, start_step):
                 if self._stop_requested is not None:
                     status = "interrupted"
                     break
-                if self.fast_path is not None and not generic_next:
-                    from .fastpath import next_due
-
-                    budget = self.fast_path.chunk
+                if fused is not None and not generic_next:
+                    budget = fused.chunk
                     if steps is not None:
                         budget = min(budget, steps - (self.state.step - start_step))
-                    done, stop = self.fast_path.advance(
+                    done, stop = fused.advance(
                         math.inf if strain is None else strain, math.inf if time is None else time,
                         budget, next_due(self.observers, self))
                     generic_next = stop == 1 or done == 0  # the next step is the generic path's

@@ -24,12 +24,13 @@ from activesusp.simulation import SimulationError
 ATOL = 1e-8
 
 
-def scene(contact="frictional_contact", n=80, phi=0.5, torque=20.0, rate=1.0, run=None, flow=None, **cparams):
+def scene(contact="frictional_contact", n=80, phi=0.5, torque=20.0, rate=1.0, run=None, flow=None, radii=None,
+          **cparams):
     inter = {"stokes_drag": {}, contact: dict(cparams), "active_torque": {"torque": torque}}
     if flow == "quiescent":
         inter["active_torque"] = {"torque_abs": torque}
     return Scene.from_dict({
-        "system": {"n": n, "phi": phi, "seed": 3},
+        "system": {"n": n, "phi": phi, "seed": 3, **({"radii": radii} if radii else {})},
         "flow": {"kind": "quiescent"} if flow == "quiescent" else {"kind": "simple_shear", "rate": rate},
         "interactions": inter, "run": {"time" if flow == "quiescent" else "strain": 1.0, **(run or {})},
     })
@@ -69,6 +70,7 @@ CASES = {
     "normal contact": dict(contact="normal_contact"),
     "negative rate, torque -60": dict(contact="frictional_contact", rate=-1.0, torque=-60.0),
     "dense phi=0.7": dict(contact="frictional_contact", phi=0.7, mu=1.0),
+    "bidisperse 1 : 1.4": dict(contact="frictional_contact", radii=[1.0, 1.4], mu=1.0),
 }
 
 
@@ -223,3 +225,12 @@ def test_fast_path_off_by_argument():
     sim = Simulation(base.state, base.flow, base.interactions, fast_path=False)
     assert sim.fast_path is None and sim.fast_path_skipped == "fast_path=False"
     assert fastpath.ineligible(base) is None
+
+
+def test_a_changed_integrator_takes_the_generic_step():
+    from activesusp import IntegratorSpec
+
+    sim = scene(n=60).build_simulation()
+    sim.integrator = IntegratorSpec(integrator="euler")
+    sim.run(steps=20)
+    assert sim.fast_path.steps == 0
