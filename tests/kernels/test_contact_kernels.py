@@ -246,3 +246,14 @@ def test_max_slip_speed_and_align_stretch_match_reference(system):
     out = np.full((s["pi"].size, 2), np.nan)
     K.align_stretch(keys, hist, s["pi"], s["pj"], n, out)
     np.testing.assert_array_equal(out, R.align_stretch(keys, hist, s["pi"], s["pj"], n))
+
+
+def test_adapt_factor_piecewise():
+    """The automatic-stiffness factor (per ADAPT_DT): grow with the overlap above half the
+    target (capped at 5%), relax slowly under a quarter of it, else hold."""
+    from activesusp._kernels.contact import adapt_factor
+
+    target = 0.02
+    for value, expected in [(0.0, 0.9995), (0.0049, 0.9995), (0.005, 1.0), (0.0099, 1.0), (0.01, 1.0),
+                            (0.0104, 1.04), (0.0106, 1.05), (0.5, 1.05)]:
+        assert adapt_factor(value, target) == pytest.approx(expected, rel=1e-12), value

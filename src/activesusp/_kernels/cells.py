@@ -235,13 +235,16 @@ def max_fractional_displacement(s, s0, h):
     the fractional difference taken to its nearest image (particles wrap)."""
     m = 0.0
     for k in range(s.shape[0]):
-        d0 = s[k, 0] - s0[k, 0]
-        d1 = s[k, 1] - s0[k, 1]
-        d0 -= np.rint(d0)
-        d1 -= np.rint(d1)
-        x = h[0, 0] * d0 + h[0, 1] * d1
-        y = h[1, 0] * d0 + h[1, 1] * d1
-        r = x * x + y * y
-        if r > m:
-            m = r
+        m = max(m, wrapped_displacement2(s[k, 0] - s0[k, 0], s[k, 1] - s0[k, 1], h))
     return math.sqrt(m)
+
+
+@njit(cache=True)
+def wrapped_displacement2(d0, d1, h):
+    """|h (d - rint(d))|^2 of a fractional displacement d = (d0, d1): the squared Cartesian
+    length of its nearest image."""
+    d0 -= np.rint(d0)
+    d1 -= np.rint(d1)
+    x = h[0, 0] * d0 + h[0, 1] * d1
+    y = h[1, 0] * d0 + h[1, 1] * d1
+    return x * x + y * y

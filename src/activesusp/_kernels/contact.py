@@ -80,6 +80,22 @@ def _slip_velocity(i, j, rx, ry, nx, ny, ai, aj, delta, L):
     return un, ut
 
 
+#: the time over which one factor of :func:`adapt_factor` applies (1/|rate| units)
+ADAPT_DT = 2e-3
+
+
+@njit(cache=True)
+def adapt_factor(value, target):
+    """Multiplicative stiffness update per ADAPT_DT of time in the automatic mode
+    (interactions.contact.NormalContact): ``min(value / (target / 2), 1.05)`` above half the
+    target, 0.9995 under a quarter of it, else 1."""
+    if value > 0.5 * target:
+        return min(value / (0.5 * target), 1.05)
+    if value < 0.25 * target:
+        return 0.9995
+    return 1.0
+
+
 @njit(cache=True)
 def contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, fn_out, ft_out):
     """Add the contact springs of overlapping pairs into ``F`` (N, 2) and ``T`` (N,).

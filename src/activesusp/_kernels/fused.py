@@ -38,11 +38,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .cells import pair_geometry, reduced_basis
-from .contact import _slip_velocity, advance_stretch, contact_springs, contact_stats
-
-#: the time over which one stiffness-adaptation factor applies (interactions.contact.ADAPT_DT)
-ADAPT_DT = 2e-3
+from .cells import pair_geometry, reduced_basis, wrapped_displacement2
+from .contact import ADAPT_DT, adapt_factor, advance_stretch, contact_springs, contact_stats, max_slip_speed
 
 STOP_BUDGET, STOP_GENERIC, STOP_TARGET, STOP_DUE = 0, 1, 2, 3
 #: out_i[2] after STOP_GENERIC
@@ -69,16 +66,6 @@ def _norm2(m):
     t = m[0, 0] ** 2 + m[0, 1] ** 2 + m[1, 0] ** 2 + m[1, 1] ** 2
     det = m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]
     return math.sqrt(max(0.5 * (t + math.sqrt(max(t * t - 4.0 * det * det, 0.0))), 0.0))
-
-
-@njit(cache=True)
-def _adapt(value, target):
-    """The stiffness factor per ADAPT_DT (interactions.contact._adapt)."""
-    if value > 0.5 * target:
-        return min(value / (0.5 * target), 1.05)
-    if value < 0.25 * target:
-        return 0.9995
-    return 1.0
 
 
 @njit(cache=True)
@@ -126,20 +113,8 @@ def _speed(pi, pj, rij, dist, radius, delta, L, frictional, affine, vmax):
     """The speed the step resolves (Simulation._speed): the fastest particle ``vmax``, the
     fastest contact slip (friction only), plus ``affine`` = ||L|| a_max (pairs interact)."""
     v = vmax
-    if frictional:  # contact.max_slip_speed, without its per-pair arrays
-        for p in range(pi.shape[0]):
-            i = pi[p]
-            j = pj[p]
-            ai = radius[i]
-            aj = radius[j]
-            d = dist[p]
-            if d - ai - aj >= 0.0:
-                continue
-            rx = rij[p, 0]
-            ry = rij[p, 1]
-            _, ut = _slip_velocity(i, j, rx, ry, rx / d, ry / d, ai, aj, delta, L)
-            if abs(ut) > v:
-                v = abs(ut)
+    if frictional:
+        v = max(v, max_slip_speed(pi, pj, rij, dist, radius, delta, L))
     return v + affine
 
 
@@ -184,13 +159,7 @@ def _displacement_since(pos, h, s0_list):
     for k in range(pos.shape[0]):
         d0 = pos[k, 0] * hinv[0, 0] + pos[k, 1] * hinv[0, 1] - s0_list[k, 0]
         d1 = pos[k, 0] * hinv[1, 0] + pos[k, 1] * hinv[1, 1] - s0_list[k, 1]
-        d0 -= np.rint(d0)
-        d1 -= np.rint(d1)
-        x = h[0, 0] * d0 + h[0, 1] * d1
-        y = h[1, 0] * d0 + h[1, 1] * d1
-        r = x * x + y * y
-        if r > m:
-            m = r
+        m = max(m, wrapped_displacement2(d0, d1, h))
     return math.sqrt(m)
 
 
@@ -371,9 +340,9 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
             kn_p, kt_p = kn, kt
             if auto:
                 w = (t_p - t if t_p > t else 0.0) / ADAPT_DT
-                kn_p = kn * _adapt(ov_p, target_overlap) ** w
+                kn_p = kn * adapt_factor(ov_p, target_overlap) ** w
                 if frictional:
-                    kt_p = kt * _adapt(xs_p, target_stretch) ** w
+                    kt_p = kt * adapt_factor(xs_p, target_stretch) ** w
             ok, vmax_p = _solve(pi, pj, rij_p, dist_p, radius, xi_p, kn_p, kt_p, F0, T0, drag, delta_p, Fw, Tw)
             if not ok:
                 reason = 9
@@ -424,9 +393,9 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
         t_new = t + dt
         if auto:
             w = (t_new - t if t_new > t else 0.0) / ADAPT_DT
-            kn *= _adapt(ov, target_overlap) ** w
+            kn *= adapt_factor(ov, target_overlap) ** w
             if frictional:
-                kt *= _adapt(xs, target_stretch) ** w
+                kt *= adapt_factor(xs, target_stretch) ** w
         for k in range(n):
             prev_pos[k, 0] = pos[k, 0]
             prev_pos[k, 1] = pos[k, 1]

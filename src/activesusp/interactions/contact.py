@@ -232,17 +232,12 @@ class NormalContact(Interaction):
         return ctx.pi[m], ctx.pj[m], -fn[m], np.hypot(ft[m, 0], ft[m, 1])
 
 
-#: the time over which one adaptation factor of :func:`_adapt` applies (1/|rate| units)
-ADAPT_DT = 2e-3
+ADAPT_DT = K.ADAPT_DT  # the time over which one adaptation factor applies (1/|rate| units)
 
 
 def _adapt(value, target):
     """Multiplicative stiffness update per ADAPT_DT of time (see NormalContact)."""
-    if value > 0.5 * target:
-        return min(value / (0.5 * target), 1.05)
-    if value < 0.25 * target:
-        return 0.9995
-    return 1.0
+    return K.adapt_factor(float(value), float(target))
 
 
 class FrictionalContact(NormalContact):
