@@ -157,7 +157,7 @@ class FusedContactSteps:
         integ = sim.integrator
         K.pc_steps(new.pos, new.image, new.angle, new.vel, new.omega, delta, h, st.radius, ctx.pi, ctx.pj,
                    stretch, k, F0, T0, drag, float(ctx.rate), self.frictional, mu, c.spec.stiffness == "auto",
-                   float(c.spec.target_overlap), target_stretch, nl._s0, nl._h0inv,
+                   float(c.spec.target_overlap), target_stretch, float(c.kn_floor(ctx)), nl._s0, nl._h0inv,
                    float(nl._cutoff + nl._skin), float(nl._skin), float(integ.dt or 0.0),
                    float(integ.max_displacement), float(integ.dt_min), float(integ.dt_max), float(sim.max_overlap),
                    clock, step, float(strain_target), float(time_target), float(clock_due), self.quiescent,

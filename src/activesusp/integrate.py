@@ -16,7 +16,11 @@ speed of the particles ``|Delta_U|``, the largest contact slip speed the interac
 report (the rate of change of tangential stretches; a freely spinning rotor needs no
 small step), and, when pair interactions are present, the affine speed ``||L|| a_max``
 across a pair,
-clipped to ``[dt_min, dt_max]``.
+clipped to ``[dt_min, dt_max]``. Where drag alone resists the relative motion of contacts
+(no pair resistance in the scene) the step also keeps ``lambda dt <= 1.5`` for the fastest
+spring relaxation rate ``lambda`` the interactions report (``max_relaxation_rate``; contact
+springs: ``max(2 k_n, 3.5 k_t) / a_min``): both schemes are stable for ``lambda dt < 2``, and a
+stiff tangential spring stepped past it oscillates (``Simulation._stiff_dt``).
 """
 
 from __future__ import annotations

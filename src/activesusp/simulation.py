@@ -19,6 +19,10 @@ from .protocol import Protocol
 from .state import State
 
 
+#: the adaptive step keeps lambda dt <= STIFF_DT for the fastest spring relaxation rate lambda
+STIFF_DT = 1.5
+
+
 class SimulationError(RuntimeError):
     """A run that cannot go on: NaN, overlap beyond bound, failed solve, step below dt_min.
 
@@ -314,6 +318,8 @@ class Simulation:
         dt = self.integrator.choose_dt(v)
         if not math.isfinite(dt):
             raise SimulationError(f"step {ctx.step}: non-finite velocities", step=ctx.step, kind="nan")
+        if self.integrator.dt is None:
+            dt = min(dt, self._stiff_dt(ctx))
         self._check_dt_min(ctx, delta, dt, v)
         if remaining is not None and remaining < dt * (1.0 - 1e-9):
             # shorten the last step to land on the target (a step within round-off of the
@@ -327,6 +333,15 @@ class Simulation:
         if bp is not None and bp[0] <= dt * (1.0 + 1e-9):
             dt, self._landing = bp[0], bp[1:]
         return dt
+
+    def _stiff_dt(self, ctx) -> float:
+        """The explicit-stability bound ``STIFF_DT / lambda_max`` of the springs: the largest
+        relaxation rate any interaction reports (``max_relaxation_rate``; 0 = none). Heun's
+        and Euler's methods are stable for lambda dt < 2; the step keeps lambda dt <= 1.5."""
+        lam = 0.0
+        for inter in self.interactions:
+            lam = max(lam, inter.max_relaxation_rate(ctx))
+        return STIFF_DT / lam if lam > 0.0 else math.inf
 
     def _check_dt_min(self, ctx, delta, dt, v):
         if self.integrator.dt is None and dt < self.integrator.dt_min:
@@ -457,7 +472,7 @@ class Simulation:
             v_p = self._speed(ctx_p, delta_p)
             if v_p * dt <= 2.0 * self.integrator.max_displacement:
                 return dt, ctx_p, delta_p
-            dt, self._landing = self.integrator.max_displacement / v_p, None
+            dt, self._landing = min(self.integrator.max_displacement / v_p, self._stiff_dt(ctx)), None
             self._check_dt_min(ctx, delta_p, dt, v_p)
         return dt, ctx_p, delta_p
 

@@ -304,6 +304,32 @@ def test_quiescent_rotor_pair_rotates_rigidly_with_exact_stretch():
     assert turned[-1] - turned[0] > 2 * math.pi
 
 
+@pytest.mark.parametrize("integrator", ["pc", "euler"])
+def test_stiff_tangential_spring_with_the_adaptive_step_is_stable(integrator):
+    r"""The rotor pair above with a stiff k_t = 1e5 and the *adaptive* step. Once the pair
+    sticks it rotates rigidly and the displacement bound alone would allow dt ~ 1e-3, where
+    the stretch relaxes at lambda = 3.5 k_t (drag a, 4/3 a^3: the contact points of both
+    spheres, translation and rotation): lambda dt ~ 400, far outside the explicit schemes'
+    stability (lambda dt < 2); the stretch oscillated and grew (the 20-strain envelope saw
+    the automatic k_t chase it to 2e5 at T~_A = 140). The step keeps lambda dt <= 1.5: the
+    run is stable and reaches the exact stick state |xi| = 3 tau / (7 a k_t)."""
+    tau, kn, kt = 20.0, 4e4, 1e5
+    st = two_spheres((1.0, 1.0), 2.0 - 2.0 / kn, 0.3)
+    fc = FrictionalContact(kn=kn, kt=kt, stiffness="fixed")
+    sim = Simulation(st, Quiescent(), [StokesDrag(), fc, ActiveTorque(torque_abs=tau), ExternalLoad(pair_load(fn_mag=2.0))],
+                     integrator=IntegratorSpec(integrator=integrator))
+    lam = max(2 * kn, 3.5 * kt)
+    t_prev = 0.0
+    for _ in range(400):
+        sim.step()
+        assert sim.state.time - t_prev <= 1.5 / lam * (1 + 1e-12)
+        t_prev = sim.state.time
+    ctx = sim.context(refresh_pairs=False)
+    _, _, n, t = frame(ctx)
+    np.testing.assert_allclose(stretch_of(sim), -(3 * tau / (7 * kt)) * t, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(sim.state.omega, 3 * tau / 7, rtol=1e-8)
+
+
 def _sheared_pair_history(centre, rate, t_rel, steps, invalidate_every=0):
     sim, fc = _rotor_pair(SimpleShear(rate=rate), t_rel, centre=centre)
     rec = {"rij": [], "xi": [], "delta": [], "omega": [], "time": [], "xy": [], "y": []}

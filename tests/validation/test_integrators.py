@@ -218,8 +218,9 @@ def stretch_magnitudes(sim):
 def test_adaptive_step_bounds_the_displacement_per_step(integrator):
     """Dense sheared rotors with frictional contact (N = 60, phi = 0.55, T~ = 20, mu = inf).
 
-    Every step is exactly ``dt = max_displacement / v_max`` with ``v_max = max(|Delta_U|,
-    contact slip speed) + ||L|| a_max`` of the start of the step (re-solved here). From
+    Every step is exactly ``dt = min(max_displacement / v_max, 1.5 / lambda)`` with ``v_max =
+    max(|Delta_U|, contact slip speed) + ||L|| a_max`` of the start of the step (re-solved
+    here) and ``lambda = max(2 k_n, 3.5 k_t) / a`` the springs' relaxation rate under drag. From
     consecutive states the non-affine displacement of every particle,
     ``Delta dt = (I - L dt) x_new - x_old`` (unwrapped; exact for simple shear, whose cell
     map over dt is I + L dt), and the change of every stretch magnitude never exceed the
@@ -239,13 +240,15 @@ def test_adaptive_step_bounds_the_displacement_per_step(integrator):
         ctx0 = sim.context()
         d0 = sim.solve_velocities(ctx0, sim.delta)
         v = max(translation_speed(d0), contact.max_slip_speed(ctx0, d0)) + 1.0
+        # drag alone resists the contacts: the springs' stability bound 1.5 / rate also applies
+        stiff = 1.5 / max(2.0 * contact.kn, 3.5 * contact.kt)
         x0, t0, xi0 = sim.state.unwrapped().copy(), sim.state.time, stretch_magnitudes(sim)
         sim.step()
         dt = sim.state.time - t0
         if integrator == "euler":
-            assert dt == pytest.approx(min(0.05, bound / v), rel=1e-9)
+            assert dt == pytest.approx(min(0.05, bound / v, stiff), rel=1e-9)
         else:  # pc may reject and shorten a step whose predicted end moves too fast
-            assert dt <= min(0.05, bound / v) * (1 + 1e-9)
+            assert dt <= min(0.05, bound / v, stiff) * (1 + 1e-9)
         disp = sim.state.unwrapped() @ (np.eye(2) - L * dt).T - x0
         worst.append(float(np.max(np.hypot(disp[:, 0], disp[:, 1]))) / bound)
         xi1 = stretch_magnitudes(sim)
@@ -264,16 +267,17 @@ def test_adaptive_step_bounds_the_displacement_per_step(integrator):
 
 def test_adaptive_step_respects_dt_max_and_dt_min_in_a_dense_run():
     """In the dense sheared run every step lies in [dt_min, dt_max] and a tight dt_max is
-    the step whenever the motion is slow."""
-    sim = dense_rotors("euler", 5e-2, dt_max=2e-3, dt_min=1e-4)
+    the step whenever the motion is slow (dt_max under the springs' stability bound
+    1.5 / (2 k_n) = 3.75e-4 at k_n = 2000)."""
+    sim = dense_rotors("euler", 5e-2, dt_max=2e-4, dt_min=1e-5)
     t = [0.0]
     for _ in range(60):
         sim.step()
         t.append(sim.state.time)
     dts = np.diff(t)
-    assert np.all(dts <= 2e-3 * (1 + 1e-12))
-    assert np.all(dts >= 1e-4)
-    assert np.any(np.isclose(dts, 2e-3, rtol=1e-12))
+    assert np.all(dts <= 2e-4 * (1 + 1e-12))
+    assert np.all(dts >= 1e-5)
+    assert np.any(np.isclose(dts, 2e-4, rtol=1e-12))
 
 
 def test_adaptive_step_is_dt_max_without_relative_motion():

@@ -97,6 +97,23 @@ def adapt_factor(value, target):
 
 
 @njit(cache=True)
+def kn_floor(surface_speed, affine_speed, target_overlap):
+    """The lowest normal stiffness of the automatic mode, ``(v_s + v_a) / (2 target)``: a
+    contact point moves at ``v ~ v_s + v_a`` (the surface speed of a free rotor plus the affine
+    speed ``||L|| a_max``), and an overdamped pair (drag 1 per particle, a = 1) approaching
+    head-on at ``v`` stops within ``v / (2 k_n)``, which at the floor is the overlap target;
+    colliding rotors approach at a fraction of ``v``."""
+    return 0.5 * (surface_speed + affine_speed) / target_overlap
+
+
+@njit(cache=True)
+def spring_rate(kn, kt, a_min):
+    """The largest relaxation rate of a contact spring under drag alone (units of the
+    simulation: translational drag a, rotational 4/3 a^3): ``max(2 k_n, 3.5 k_t) / a_min``."""
+    return max(2.0 * kn, 3.5 * kt) / a_min
+
+
+@njit(cache=True)
 def contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, fn_out, ft_out):
     """Add the contact springs of overlapping pairs into ``F`` (N, 2) and ``T`` (N,).
 

@@ -39,9 +39,11 @@ import numpy as np
 from numba import njit
 
 from .cells import pair_geometry, reduced_basis, wrapped_displacement2
-from .contact import ADAPT_DT, adapt_factor, advance_stretch, contact_springs, contact_stats, max_slip_speed
+from .contact import ADAPT_DT, adapt_factor, advance_stretch, contact_springs, contact_stats, max_slip_speed, spring_rate
 
 STOP_BUDGET, STOP_GENERIC, STOP_TARGET, STOP_DUE = 0, 1, 2, 3
+#: the spring stability bound of the adaptive step (simulation.STIFF_DT)
+STIFF_DT = 1.5
 #: out_i[2] after STOP_GENERIC
 GENERIC_REASONS = {0: "", 1: "box too small for the pair range", 2: "neighbour list rebuild", 3: "non-finite velocities",
                    4: "non-finite speed", 5: "step under dt_min", 6: "shortened last step", 7: "Lees-Edwards reduction",
@@ -198,7 +200,7 @@ def _heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi0, 
 
 @njit(cache=True)
 def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, stretch_io, k_io,
-             F0, T0, drag, rate, frictional, mu, auto, target_overlap, target_stretch,
+             F0, T0, drag, rate, frictional, mu, auto, target_overlap, target_stretch, floor,
              s0_list, h0inv_list, r_list, skin, dt_fixed, max_displacement, dt_min, dt_max, max_overlap,
              clock_io, step_io, strain_target, time_target, clock_due, quiescent, max_steps,
              prev_pos, prev_h, prev_clock, out_i, out_f):
@@ -209,7 +211,7 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
     stretch_io (P, 2) aligned with (pi, pj) (zeros without friction), k_io (2,) = (k_n, k_t),
     clock_io = (time, strain, dt of the last step), step_io (1,). Constant: radius, the
     pairs, F0 (N, 2) / T0 (N,) the one-body right-hand side, drag (N, 3) the diagonal
-    resistance, rate, the contact parameters, the neighbour list's reference (s0_list,
+    resistance, rate, the contact parameters (floor: the automatic k_n's lower bound), the neighbour list's reference (s0_list,
     h0inv_list, r_list = cutoff + skin, skin), the step control (dt_fixed > 0: a fixed step,
     0: adaptive), the hard overlap bound.
     Stops: strain_target / time_target (inf: none), clock_due (the output clock, strain, or
@@ -223,7 +225,10 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
     L = np.zeros((2, 2))
     L[0, 1] = rate
     omega_inf = 0.5 * (L[1, 0] - L[0, 1])
-    affine = _norm2(L) * radius.max()  # contact scenes are pairwise (Simulation._speed)
+    lnorm = _norm2(L)
+    a_max = radius.max()
+    a_min = radius.min()
+    affine = lnorm * a_max  # contact scenes are pairwise (Simulation._speed)
     speed_rate = abs(rate)
     strain_per_time = 0.0 if quiescent else abs(rate)
     kn, kt = k_io[0], k_io[1]
@@ -300,6 +305,7 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
             dt = dt_fixed
         else:
             dt = dt_max if v <= 0.0 else min(dt_max, max_displacement / v)
+            dt = min(dt, STIFF_DT / spring_rate(kn, kt if frictional else 0.0, a_min))
         if dt_fixed == 0.0 and dt < dt_min:
             stop = STOP_GENERIC
             out_i[2] = 5
@@ -340,7 +346,7 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
             kn_p, kt_p = kn, kt
             if auto:
                 w = (t_p - t if t_p > t else 0.0) / ADAPT_DT
-                kn_p = kn * adapt_factor(ov_p, target_overlap) ** w
+                kn_p = max(kn * adapt_factor(ov_p, target_overlap) ** w, floor)
                 if frictional:
                     kt_p = kt * adapt_factor(xs_p, target_stretch) ** w
             ok, vmax_p = _solve(pi, pj, rij_p, dist_p, radius, xi_p, kn_p, kt_p, F0, T0, drag, delta_p, Fw, Tw)
@@ -356,7 +362,7 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
                 reason = 10  # never accepted: the generic step decides
                 break
             out_f[1] += 1.0
-            dt = max_displacement / v_p
+            dt = min(max_displacement / v_p, STIFF_DT / spring_rate(kn, kt if frictional else 0.0, a_min))
             if dt < dt_min:
                 reason = 5
                 break
@@ -368,7 +374,6 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
         # displacement of a pair over the step is at most ||L|| |r| dt (affine) plus
         # (1 + ||L|| dt / 2) 2 max|Delta| dt (the disturbance, mapped through the mid cell)
         dmax = max(vmax, vmax_p)
-        lnorm = _norm2(L)
         if lnorm * (r_list + skin) * dt + (1.0 + 0.5 * lnorm * dt) * 2.0 * dmax * dt >= near:
             stop = STOP_GENERIC
             out_i[2] = 12
@@ -393,7 +398,7 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
         t_new = t + dt
         if auto:
             w = (t_new - t if t_new > t else 0.0) / ADAPT_DT
-            kn *= adapt_factor(ov, target_overlap) ** w
+            kn = max(kn * adapt_factor(ov, target_overlap) ** w, floor)
             if frictional:
                 kt *= adapt_factor(xs, target_stretch) ** w
         for k in range(n):

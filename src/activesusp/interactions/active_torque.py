@@ -7,7 +7,7 @@ import math
 import attrs
 
 from ..protocol import Protocol, to_protocol
-from ..units import torque_from_relative
+from ..units import rotational_drag, torque_from_relative
 from .base import Interaction
 
 
@@ -67,6 +67,11 @@ class ActiveTorque(Interaction):
 
     def forces(self, ctx, F, T):
         T += self.torque_z(ctx)
+
+    def surface_speed(self, ctx) -> float:
+        """|T_A| / (8 pi eta0 a_min^2): the surface speed of the smallest free rotor."""
+        a = float(ctx.radius.min()) if ctx.radius.shape[0] else 1.0
+        return abs(self.torque_z(ctx)) * a / rotational_drag(a)
 
     def relative(self, ctx) -> float:
         tz = self.torque_z(ctx)

@@ -104,6 +104,17 @@ class Interaction:
     def restore_state(self, saved) -> None:
         pass
 
+    def surface_speed(self, ctx) -> float:
+        """The largest speed relative to the flow that this interaction alone drives a
+        particle's surface to (a freely spinning rotor: |T| / (8 pi eta0 a^2)); 0 = none. The
+        automatic contact stiffness keeps a floor in proportion to it."""
+        return 0.0
+
+    def max_relaxation_rate(self, ctx) -> float:
+        """The largest relaxation rate (1/time) of this interaction's explicit forces, for the
+        step's stability bound (Simulation._stiff_dt); 0 = no bound."""
+        return 0.0
+
     def max_slip_speed(self, ctx, delta: np.ndarray) -> float:
         """Largest relative speed this interaction needs resolved per step (0 = none)."""
         return 0.0

@@ -19,6 +19,7 @@ import numpy as np
 from .._kernels import contact as K
 from .._validators import non_negative as _nonneg
 from .._validators import positive as _pos
+from ..neighbors import _norm2
 from .base import Interaction
 
 
@@ -78,8 +79,13 @@ class NormalContact(Interaction):
     dt applies the factor to the power dt/ADAPT_DT, so the adaptation does not depend on the
     step) k_n is multiplied by ``min(max_overlap / (0.5 target), 1.05)`` when the largest
     overlap exceeds half the target, and by 0.9995 when it is under a quarter of it, so the largest overlap is held
-    near half the target (2% of a by default) with room for fluctuations above it. The run stops with a
-    diagnostic if an overlap exceeds the simulation's hard bound ``max_overlap``.
+    near half the target (2% of a by default) with room for fluctuations above it. It never falls below
+    ``kn_floor``, half of ``(v_rotor + ||L|| a_max) / target`` with ``v_rotor`` the surface speed of a
+    free rotor (``ActiveTorque.surface_speed``): in a dilute suspension the overlaps
+    stay small between rare collisions and k_n would otherwise decay until a collision of fast
+    rotors overshoots (the 20-strain stability envelope found k_n = 309 and an overlap of 0.1 a
+    at phi = 0.3, T~_A = 140). The run stops with a diagnostic if an overlap exceeds the
+    simulation's hard bound ``max_overlap``.
 
     Example
     -------
@@ -162,8 +168,11 @@ class NormalContact(Interaction):
             raise SimulationError(
                 f"step {ctx.step} (strain {ctx.strain:.6g}): overlap {max_ov:.3g} a between particles "
                 f"{int(ctx_new.pi[p])} and {int(ctx_new.pj[p])} exceeds the hard bound run.max_overlap={hard:g}; "
-                f"k_n={self.kn:.4g} is too soft for the forces or the step too long: use "
-                f"interactions.{self.name}.stiffness='auto', raise kn, or lower run.max_displacement",
+                + (f"the automatic stiffness (k_n={self.kn:.4g} now) could not follow a collision this fast: lower "
+                   f"interactions.{self.name}.target_overlap or run.max_displacement, or raise the hard bound"
+                   if self.spec.stiffness == "auto" else
+                   f"k_n={self.kn:.4g} is too soft for the forces or the step too long: use "
+                   f"interactions.{self.name}.stiffness='auto', raise kn, or lower run.max_displacement"),
                 step=ctx.step, particles=(ctx_new.pi[p], ctx_new.pj[p]), kind="overlap",
             )
         self._commit_history(ctx, new_hist)  # only once the step is accepted
@@ -173,9 +182,32 @@ class NormalContact(Interaction):
             w = ctx_new.time - ctx.time if ctx_new.time > ctx.time else 0.0
             w /= ADAPT_DT
             k = self.sim.state.extra[f"{self.name}.k"]
-            k[0] *= _adapt(max_ov, self.spec.target_overlap) ** w
+            k[0] = max(k[0] * _adapt(max_ov, self.spec.target_overlap) ** w, self.kn_floor(ctx))
             if self.frictional:
                 k[1] *= _adapt(max_xi, self.spec.target_stretch) ** w
+
+    def kn_floor(self, ctx) -> float:
+        """The automatic mode never lets k_n fall below this when drag alone resists the
+        contacts (no pair resistance in the scene; :func:`activesusp._kernels.contact.kn_floor`):
+        the contact-point speed scale is the fastest surface speed the other interactions
+        drive (a free rotor, ``surface_speed``) plus the affine speed ``||L|| a_max``. With
+        lubrication the films slow every approach and there is no floor."""
+        if self.sim.uses_pair_resistance:
+            return 0.0
+        v = max([i.surface_speed(ctx) for i in self.sim.interactions if i is not self], default=0.0)
+        return K.kn_floor(v, _norm2(ctx.L) * float(ctx.radius.max()), self.spec.target_overlap)
+
+    def max_relaxation_rate(self, ctx) -> float:
+        """Where drag alone resists the contacts (no pair resistance in the scene), the
+        springs relax at ``k_n (1/a_i + 1/a_j)`` (normal) and ``k_t (1/a_i + 1/a_j + 3/4
+        (1/a_i + 1/a_j))`` (tangential: translation and rotation of the contact points, drag
+        a and 4/3 a^3): at most :func:`activesusp._kernels.contact.spring_rate`. An explicit
+        step beyond ~2 / rate makes the stretch oscillate and grow, and the automatic k_t
+        chases it (seen at T~_A = 140, phi = 0.3). With pair resistance (lubrication,
+        dashpots) the relative motion is resisted far more and no bound is set."""
+        if self.sim.uses_pair_resistance:
+            return 0.0
+        return K.spring_rate(self.kn, self.kt if self.frictional else 0.0, float(ctx.radius.min()))
 
     def _advance_history(self, ctx, ctx_new, delta, dt):
         return np.zeros((ctx_new.pi.shape[0], 2))
