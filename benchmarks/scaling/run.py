@@ -1,6 +1,6 @@
 """Scaling benchmark: wall seconds per unit strain for three scene kinds vs N (issue 6, item 3).
 
-Run:  python benchmarks/scaling/run.py [--quick] [--rounds 3] [--no-profile]
+Run:  python benchmarks/scaling/run.py [--quick | --targets-only] [--rounds 3] [--no-profile]
 Writes benchmarks/scaling/{results.csv, scaling.png, profile_*.txt} and prints a markdown
 table; benchmarks/scaling/results.md is written by hand from that output (machine, date,
 load, interpretation).
@@ -110,8 +110,12 @@ def main():
     ap.add_argument("--quick", action="store_true", help="small N only (a smoke test)")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--no-profile", action="store_true")
+    ap.add_argument("--targets-only", action="store_true", help="only the three target cases of issue 6")
     args = ap.parse_args()
     ns = {k: [n for n in v if n <= 3000] for k, v in NS.items()} if args.quick else NS
+    if args.targets_only:
+        ns = {k: [n for (kk, n) in TARGETS if kk == k] for k in NS}
+        ns = {k: v for k, v in ns.items() if v}
     t_start = time.perf_counter()
     cases = {}
     for kind, nlist in ns.items():
@@ -163,7 +167,8 @@ def main():
             b, _ = np.polyfit(np.log([r["n"] for r in rr]), np.log([r["s_per_step"] for r in rr]), 1)
             b2, _ = np.polyfit(np.log([r["n"] for r in rr]), np.log([r["s_per_strain"] for r in rr]), 1)
             fits[kind] = (b, b2)
-    out = HERE / ("results_quick.csv" if args.quick else "results.csv")
+    tag = "_quick" if args.quick else "_targets" if args.targets_only else ""
+    out = HERE / f"results{tag}.csv"
     with open(out, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
@@ -217,7 +222,7 @@ def main():
             a.legend(fontsize=8)
             a.grid(True, which="both", alpha=0.3)
         fig.tight_layout()
-        fig.savefig(HERE / ("scaling_quick.png" if args.quick else "scaling.png"), dpi=110)
+        fig.savefig(HERE / f"scaling{tag}.png", dpi=110)
     except Exception as e:  # plotting is optional
         print("plot failed:", e)
     if not args.no_profile:

@@ -4,9 +4,10 @@ converged, across area fraction, active torque, shear direction and composition.
 The default run holds a CI-sized subset (N = 100, strain 0.05-0.1, a few seconds in total).
 The full envelope (N = 500, phi in {0.3, 0.5, 0.7}, T~_A in {-140, -20, 0, +20, +140},
 gammadot = +/-1, full model and the contact-only / lubrication-only ablations, 20 strain
-units) is opt-in: ``pytest -m slow tests/validation/test_stability.py``. It costs hours on a
-laptop core (estimate in benchmarks/stability/results.md); benchmarks/stability/run.py runs the
-same cases with a time budget and writes the table.
+units) is opt-in: ``pytest -m slow tests/validation/test_stability.py``. It costs 4.6 hours of
+one core of the 2-core Xeon (measured: benchmarks/stability/results.md, where all 90 cases
+pass with a largest overlap of 2.76% of a); benchmarks/stability/run.py runs the same cases on
+several workers, with a time budget, and writes the table.
 
 "Converged": the solver checks the relative residual of every solve (check_tol 1e-8) and
 raises SolverError, which the simulation turns into SimulationError; a run that completes had
