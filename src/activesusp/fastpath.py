@@ -5,12 +5,13 @@
 ``frictional_contact``, in simple shear at a constant rate or without flow, as the compiled
 loop :func:`activesusp._kernels.fused.pc_steps`: the paper's contact-only ablation and the
 excluded-volume-only scene. The arithmetic is that of :meth:`Simulation.step` (the same
-kernels, in the same order), and every exceptional step (a neighbour-list rebuild, a
-Lees-Edwards reduction, the shortened last step, a rejected predictor, a failure) is left to
-the generic step, which handles and diagnoses it; so the trajectory agrees with the generic
-path to round-off (``tests/kernels/test_fused.py``) and every error message is the same.
+kernels, in the same order; rejected predictions are retried in the loop as the generic
+step does), and every exceptional step (a neighbour-list rebuild, a Lees-Edwards reduction,
+the shortened last step, a predictor rejected 16 times, a failure) is left to the generic
+step, which handles and diagnoses it; so the trajectory agrees with the generic path to
+round-off (``tests/kernels/test_fused.py``) and every error message is the same.
 
-It is used automatically when :meth:`eligible` finds nothing against it
+It is used automatically when :func:`ineligible` finds nothing against it
 (``Simulation(..., fast_path=False)`` turns it off). Observers keep their schedules: the loop
 stops after the step at which the first one is due (an observer's ``next_due(sim)``, the
 output clock at which it fires; one without it is treated as due every step).
@@ -24,7 +25,7 @@ import math
 import numpy as np
 
 from ._kernels import fused as K
-from ._kernels.cells import pair_geometry
+from ._kernels.assembly import diagonal_solve
 from .box import Box
 
 
@@ -104,13 +105,11 @@ class FusedContactSteps:
                 inter.resistance(ctx, diag, None, F0, T0)
             if inter.rhs:
                 inter.forces(ctx, F0, T0)
-        drag = np.ascontiguousarray(np.diagonal(diag, axis1=1, axis2=2))
-        off = diag.copy()
-        off[:, [0, 1, 2], [0, 1, 2]] = 0.0
-        if np.any(off != 0.0) or not np.all((drag > 0.0) & np.isfinite(drag)):
+        if diagonal_solve(diag, np.zeros(3 * n), np.empty(3 * n)) >= 0:  # DiagonalSolver's check
             return None
         if not (np.all(np.isfinite(F0)) and np.all(np.isfinite(T0))):
             return None
+        drag = np.ascontiguousarray(np.diagonal(diag, axis1=1, axis2=2))
         return drag, F0, T0
 
     def advance(self, strain_target, time_target, max_steps, clock_due):
@@ -172,19 +171,16 @@ class FusedContactSteps:
             return 0, stop
         new.box = Box(h)
         new.time, new.strain, new.step = float(clock[0]), float(clock[1]), int(step[0])
-        if self.frictional:
-            ex[f"{c.name}.stretch"] = stretch  # a new array (histories are replaced, never written)
-            c._aligned = (ctx.pi, ex[f"{c.name}.keys"])
+        c._commit_history(ctx, stretch)  # a new array (histories are replaced, never written)
         sim.state = new
         sim.delta = delta
         sim.steps_run += done
-        pbox = Box(prev_h)
-        rij, dist = pair_geometry(prev_pos, pbox.h, pbox.hinv, ctx.pi, ctx.pj)
-        sim.ctx = type(ctx)(
-            pos=prev_pos, radius=st.radius, h=pbox.h, hinv=pbox.hinv, L=ctx.L, rate=ctx.rate,
-            strain=float(prev_clock[1]), time=float(prev_clock[0]), step=int(prev_clock[2]), pi=ctx.pi, pj=ctx.pj,
-            rij=rij, dist=dist, pairs_version=ctx.pairs_version, dt=float(clock[2]),
-        )
+        # the observers' context: the geometry at the start of the last step, as after a generic step
+        prev = copy.copy(st)
+        prev.pos, prev.box = prev_pos, Box(prev_h)
+        prev.time, prev.strain, prev.step = float(prev_clock[0]), float(prev_clock[1]), int(prev_clock[2])
+        sim.ctx = sim.context(prev, refresh_pairs=False)
+        sim.ctx.dt = float(clock[2])
         return done, stop
 
 

@@ -32,6 +32,10 @@ import numpy as np
 
 from ._validators import positive_or_none as _positive_or_none
 
+#: the adaptive step keeps lambda dt <= STIFF_DT for the fastest spring relaxation rate lambda
+#: (Simulation._stiff_dt and the fused step)
+STIFF_DT = 1.5
+
 
 @attrs.frozen
 class IntegratorSpec:

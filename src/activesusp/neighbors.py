@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from activesusp._kernels.cells import build_pairs, max_fractional_displacement, reduced_basis
+from activesusp._kernels.cells import norm2 as _norm2
 
 __all__ = ["NeighborList", "perpendicular_heights", "lattice_heights"]
 
@@ -27,13 +28,6 @@ def perpendicular_heights(h):
     (a, b), (c, d) = np.asarray(h, dtype=np.float64).tolist()
     area = abs(a * d - b * c)
     return area / math.hypot(b, d), area / math.hypot(a, c)
-
-
-def _norm2(m) -> float:
-    """Spectral norm of a 2x2 matrix (closed form of its largest singular value)."""
-    t = float(m[0, 0] ** 2 + m[0, 1] ** 2 + m[1, 0] ** 2 + m[1, 1] ** 2)
-    det = float(m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0])
-    return math.sqrt(max(0.5 * (t + math.sqrt(max(t * t - 4.0 * det * det, 0.0))), 0.0))
 
 
 def lattice_heights(h):

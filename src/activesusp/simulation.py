@@ -12,15 +12,11 @@ import attrs
 import numpy as np
 
 from .flows import Flow
-from .integrate import IntegratorSpec, translation_speed
-from .neighbors import _norm2
+from .integrate import STIFF_DT, IntegratorSpec, translation_speed
+from ._kernels.cells import norm2 as _norm2
 from .interactions import Interaction
 from .protocol import Protocol
 from .state import State
-
-
-#: the adaptive step keeps lambda dt <= STIFF_DT for the fastest spring relaxation rate lambda
-STIFF_DT = 1.5
 
 
 class SimulationError(RuntimeError):
@@ -537,6 +533,7 @@ class Simulation:
             generic_next = False
             fused = self.fast_path
             if fused is not None:
+                from ._kernels.fused import STOP_GENERIC
                 from .fastpath import ineligible, next_due
 
                 if ineligible(self) is not None:  # the integrator, solver or flow was changed
@@ -552,7 +549,7 @@ class Simulation:
                     done, stop = fused.advance(
                         math.inf if strain is None else strain, math.inf if time is None else time,
                         budget, next_due(self.observers, self))
-                    generic_next = stop == 1 or done == 0  # the next step is the generic path's
+                    generic_next = stop == STOP_GENERIC or done == 0  # the next step is the generic path's
                     if done == 0:
                         continue
                 else:

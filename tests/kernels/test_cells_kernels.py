@@ -134,3 +134,12 @@ def test_max_fractional_displacement_matches_reference():
     s0 = rng.random((50, 2))
     s = (s0 + rng.normal(0, 0.05, (50, 2))) % 1.0  # some particles wrapped across the cell
     assert max_fractional_displacement(s, s0, h) == pytest.approx(max_fractional_displacement_ref(s, s0, h), rel=1e-12)
+
+
+def test_norm2_is_the_largest_singular_value():
+    from activesusp._kernels.cells import norm2
+
+    rng = np.random.default_rng(4)
+    for m in [np.zeros((2, 2)), np.eye(2), np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.5, 0.0], [0.0, -0.5]])] + \
+            [rng.normal(size=(2, 2)) * 10 ** rng.uniform(-3, 3) for _ in range(50)]:
+        assert norm2(m) == pytest.approx(np.linalg.norm(m, 2), rel=1e-12, abs=1e-300)

@@ -230,6 +230,14 @@ def pair_geometry(pos, h, hinv, pi, pj):
 
 
 @njit(cache=True)
+def norm2(m):
+    """Spectral norm of a 2x2 matrix (closed form of its largest singular value)."""
+    t = m[0, 0] ** 2 + m[0, 1] ** 2 + m[1, 0] ** 2 + m[1, 1] ** 2
+    det = m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]
+    return math.sqrt(max(0.5 * (t + math.sqrt(max(t * t - 4.0 * det * det, 0.0))), 0.0))
+
+
+@njit(cache=True)
 def max_fractional_displacement(s, s0, h):
     """max_k |h @ wrap(s_k - s0_k)|: the largest Cartesian displacement since a build, with
     the fractional difference taken to its nearest image (particles wrap)."""

@@ -38,12 +38,12 @@ import math
 import numpy as np
 from numba import njit
 
+from ..integrate import STIFF_DT
+from .cells import norm2 as _norm2
 from .cells import pair_geometry, reduced_basis, wrapped_displacement2
 from .contact import ADAPT_DT, adapt_factor, advance_stretch, contact_springs, contact_stats, max_slip_speed, spring_rate
 
 STOP_BUDGET, STOP_GENERIC, STOP_TARGET, STOP_DUE = 0, 1, 2, 3
-#: the spring stability bound of the adaptive step (simulation.STIFF_DT)
-STIFF_DT = 1.5
 #: out_i[2] after STOP_GENERIC
 GENERIC_REASONS = {0: "", 1: "box too small for the pair range", 2: "neighbour list rebuild", 3: "non-finite velocities",
                    4: "non-finite speed", 5: "step under dt_min", 6: "shortened last step", 7: "Lees-Edwards reduction",
@@ -60,14 +60,6 @@ def _inv2(h):
     out = np.empty((2, 2))
     out[0, 0], out[0, 1], out[1, 0], out[1, 1] = d / det, -b / det, -c / det, a / det
     return out
-
-
-@njit(cache=True)
-def _norm2(m):
-    """Spectral norm of a 2x2 matrix (neighbors._norm2)."""
-    t = m[0, 0] ** 2 + m[0, 1] ** 2 + m[1, 0] ** 2 + m[1, 1] ** 2
-    det = m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]
-    return math.sqrt(max(0.5 * (t + math.sqrt(max(t * t - 4.0 * det * det, 0.0))), 0.0))
 
 
 @njit(cache=True)

@@ -19,7 +19,7 @@ import numpy as np
 from .._kernels import contact as K
 from .._validators import non_negative as _nonneg
 from .._validators import positive as _pos
-from ..neighbors import _norm2
+from .._kernels.cells import norm2 as _norm2
 from .base import Interaction
 
 

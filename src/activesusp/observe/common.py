@@ -109,7 +109,7 @@ class Schedule:
 
     def due(self, x: float) -> bool:
         """Whether the interval has elapsed at ``x``; if so, schedule the next trigger."""
-        if self.every is None or x < self.next - _EPS * self.every:
+        if self.every is None or x < self.threshold():
             return False
         self.reset(x)
         return True
