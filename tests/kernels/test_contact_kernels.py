@@ -115,6 +115,36 @@ def test_advance_stretch_matches_reference(system, mu):
     np.testing.assert_allclose(xi, out, rtol=0, atol=0)
 
 
+def _moved(s, rng, turn, stretch_by):
+    P = s["pi"].size
+    dphi = rng.uniform(-turn, turn, P)
+    c, sn = np.cos(dphi), np.sin(dphi)
+    rot = np.stack([c * s["rij"][:, 0] - sn * s["rij"][:, 1], sn * s["rij"][:, 0] + c * s["rij"][:, 1]], 1)
+    return rot * stretch_by[:, None], s["dist"] * stretch_by
+
+
+@pytest.mark.parametrize("mu", [np.inf, 0.5])
+def test_heun_stretch_matches_reference(system, mu):
+    """Including pairs that open at the predicted geometry only (the mean-velocity branch)."""
+    s = system
+    rng = s["rng"]
+    P = s["pi"].size
+    lo = s["radius"][s["pi"]] + s["radius"][s["pj"]]
+    rij_p, dist_p = _moved(s, rng, 0.05, 1.0 + rng.uniform(-0.01, 0.01, P))
+    opening = (s["dist"] < lo) & (rng.uniform(size=P) < 0.3)
+    f = np.where(opening, (lo + 0.01) / s["dist"], 1.0)
+    rij_p, dist_p = rij_p * f[:, None], dist_p * f
+    rij_n, dist_n = _moved(s, rng, 0.05, 1.0 + rng.uniform(-0.01, 0.01, P))
+    assert np.any(opening & (dist_n < lo))
+    delta_p = s["delta"] + rng.normal(scale=0.3, size=s["delta"].shape)
+    xi_p = R.advance_stretch(s["pi"], s["pj"], s["rij"], s["dist"], rij_p, dist_p, s["radius"], s["stretch"],
+                             s["delta"], s["L"], 0.01, 1000.0, 700.0, mu)
+    L_p = s["L"] * 1.1
+    args = (s["pi"], s["pj"], s["rij"], s["dist"], rij_p, dist_p, rij_n, dist_n, s["radius"], s["stretch"], xi_p,
+            s["delta"], delta_p, s["L"], L_p, 0.01, 1000.0, 700.0, mu)
+    np.testing.assert_allclose(K.heun_stretch(*args), R.heun_stretch(*args), rtol=1e-10, atol=1e-14)
+
+
 def test_energy_stats_match_reference(system):
     s = system
     a = (s["pi"], s["pj"], s["dist"], s["radius"], s["stretch"])

@@ -295,6 +295,50 @@ def advance_stretch(pi, pj, rij_old, dist_old, rij_new, dist_new, radius, stretc
 
 
 @njit(cache=True)
+def heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi0, xi_p, delta, delta_p,
+                 L, L_p, dt, kn, kt, mu):
+    """The predictor-corrector (Heun) stretch at the new geometry, for the pairs of a step
+    from the start geometry (rij, dist; stretch xi0, velocities delta) through the predicted
+    one (rij_p, dist_p; the predictor's stretch xi_p, velocities delta_p) to the new one
+    (rij_n, dist_n). In 2D the stretch is a scalar along t, ``xi = s t``, with ``ds/dt =
+    u_t(geometry, Delta)``; the corrector is the mean of the start value rotated to the new
+    geometry and the Euler step from the predicted state, ``s_new = (s_0 + s_p + u_t(p,
+    Delta_p) dt) / 2 = s_0 + dt (u_t,0 + u_t,p) / 2`` (u_t at the start geometry with the mean
+    velocities is only first order). A contact that forms during the step starts at
+    ``u_t,p dt / 2``; a pair in contact at the start and the end but not at the predicted
+    geometry takes the mean-velocity update; with a finite mu the Coulomb cap is applied at
+    the new geometry. L and L_p: the velocity gradient at the start and at the predicted
+    state. Returns the new stretch (P, 2)."""
+    P = pi.shape[0]
+    rot0 = np.empty((P, 2))
+    advance_stretch(pi, pj, rij, dist, rij_n, dist_n, radius, xi0, delta, L, 0.0, kn, kt, np.inf, rot0)
+    eul = np.empty((P, 2))
+    advance_stretch(pi, pj, rij_p, dist_p, rij_n, dist_n, radius, xi_p, delta_p, L_p, dt, kn, kt, mu, eul)
+    new = np.empty((P, 2))
+    for p in range(P):
+        new[p, 0] = 0.5 * (rot0[p, 0] + eul[p, 0])
+        new[p, 1] = 0.5 * (rot0[p, 1] + eul[p, 1])
+    odd = False
+    for p in range(P):
+        lo = radius[pi[p]] + radius[pj[p]]
+        if dist[p] - lo < 0.0 and dist_p[p] - lo >= 0.0 and dist_n[p] - lo < 0.0:
+            odd = True
+            break
+    if odd:
+        dmean = 0.5 * (delta + delta_p)
+        mean = np.empty((P, 2))
+        advance_stretch(pi, pj, rij, dist, rij_n, dist_n, radius, xi0, dmean, L, dt, kn, kt, mu, mean)
+        for p in range(P):
+            lo = radius[pi[p]] + radius[pj[p]]
+            if dist[p] - lo < 0.0 and dist_p[p] - lo >= 0.0 and dist_n[p] - lo < 0.0:
+                new[p, 0] = mean[p, 0]
+                new[p, 1] = mean[p, 1]
+    if math.isfinite(mu):
+        advance_stretch(pi, pj, rij_n, dist_n, rij_n, dist_n, radius, new.copy(), delta, L, 0.0, kn, kt, mu, new)
+    return new
+
+
+@njit(cache=True)
 def contact_energy(pi, pj, dist, radius, stretch, kn, kt):
     """Elastic energy ``sum_{h<0} (k_n h^2 / 2 + k_t |xi|^2 / 2)`` of the contact springs."""
     e = 0.0

@@ -41,7 +41,8 @@ from numba import njit
 from ..integrate import STIFF_DT
 from .cells import norm2 as _norm2
 from .cells import pair_geometry, reduced_basis, wrapped_displacement2
-from .contact import ADAPT_DT, adapt_factor, advance_stretch, contact_springs, contact_stats, max_slip_speed, spring_rate
+from .contact import (ADAPT_DT, adapt_factor, advance_stretch, contact_springs, contact_stats, heun_stretch,
+                      max_slip_speed, spring_rate)
 
 STOP_BUDGET, STOP_GENERIC, STOP_TARGET, STOP_DUE = 0, 1, 2, 3
 #: out_i[2] after STOP_GENERIC
@@ -155,39 +156,6 @@ def _displacement_since(pos, h, s0_list):
         d1 = pos[k, 0] * hinv[1, 0] + pos[k, 1] * hinv[1, 1] - s0_list[k, 1]
         m = max(m, wrapped_displacement2(d0, d1, h))
     return math.sqrt(m)
-
-
-@njit(cache=True)
-def _heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi0, xi_p, delta, delta_p,
-                  L, dt, kn, kt, mu):
-    """FrictionalContact._corrected_history: the Heun stretch at the new geometry."""
-    P = pi.shape[0]
-    rot0 = np.empty((P, 2))
-    advance_stretch(pi, pj, rij, dist, rij_n, dist_n, radius, xi0, delta, L, 0.0, kn, kt, np.inf, rot0)
-    eul = np.empty((P, 2))
-    advance_stretch(pi, pj, rij_p, dist_p, rij_n, dist_n, radius, xi_p, delta_p, L, dt, kn, kt, mu, eul)
-    new = np.empty((P, 2))
-    for p in range(P):
-        new[p, 0] = 0.5 * (rot0[p, 0] + eul[p, 0])
-        new[p, 1] = 0.5 * (rot0[p, 1] + eul[p, 1])
-    odd = False
-    for p in range(P):
-        lo = radius[pi[p]] + radius[pj[p]]
-        if dist[p] - lo < 0.0 and dist_p[p] - lo >= 0.0 and dist_n[p] - lo < 0.0:
-            odd = True
-            break
-    if odd:
-        dmean = 0.5 * (delta + delta_p)
-        mean = np.empty((P, 2))
-        advance_stretch(pi, pj, rij, dist, rij_n, dist_n, radius, xi0, dmean, L, dt, kn, kt, mu, mean)
-        for p in range(P):
-            lo = radius[pi[p]] + radius[pj[p]]
-            if dist[p] - lo < 0.0 and dist_p[p] - lo >= 0.0 and dist_n[p] - lo < 0.0:
-                new[p, 0] = mean[p, 0]
-                new[p, 1] = mean[p, 1]
-    if math.isfinite(mu):
-        advance_stretch(pi, pj, rij_n, dist_n, rij_n, dist_n, radius, new.copy(), delta, L, 0.0, kn, kt, mu, new)
-    return new
 
 
 @njit(cache=True)
@@ -376,8 +344,8 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
         hd = _advance(pos, h, dmean, dt, rate, new_pos, shift)
         rij_n, dist_n = pair_geometry(new_pos, hd, hdinv, pi, pj)
         if frictional:
-            xi_new = _heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi_s, xi_p,
-                                   delta, delta_p, L, dt, kn, kt, mu)
+            xi_new = heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi_s, xi_p,
+                                  delta, delta_p, L, L, dt, kn, kt, mu)
         ov, xs, _ = contact_stats(pi, pj, dist_n, radius, xi_new)
         if ov > max_overlap:
             stop = STOP_GENERIC  # the generic step raises the diagnostic

@@ -332,37 +332,15 @@ class FrictionalContact(NormalContact):
         self._aligned = (ctx.pi, ex[f"{self.name}.keys"])
 
     def _corrected_history(self, ctx, ctx_p, ctx_new, delta, delta_p, dt):
-        """Heun for the stretch. In 2D the stretch is a scalar along t, ``xi = s t``, with
-        ``ds/dt = u_t(geometry, Delta)``; the corrector is the mean of the start value rotated
-        to the new geometry and the Euler step from the predicted state,
-        ``s_new = (s_0 + s_p + u_t(ctx_p, Delta_p) dt) / 2 = s_0 + dt (u_t,0 + u_t,p) / 2``
-        (u_t at the start geometry with the mean velocities is only first order). A contact
-        that forms during the step starts at ``u_t,p dt / 2``; a pair in contact at the start
-        and the end but not at the predicted geometry takes the mean-velocity update."""
+        """Heun for the stretch (:func:`activesusp._kernels.contact.heun_stretch`), from the
+        predictor's stretch (the Euler step to ``ctx_p``)."""
         xi0 = self.stretch(ctx)
-        P = xi0.shape[0]
-        kn, kt, mu, r = self.kn, self.kt, self.spec.mu, ctx.radius
-        rot0 = np.empty((P, 2))  # s_0 t_new (0 unless in contact at the start and the end)
-        K.advance_stretch(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx_new.rij, ctx_new.dist, r, xi0, delta, ctx.L,
-                          0.0, kn, kt, math.inf, rot0)
-        xi_p = np.empty((P, 2))  # the predictor's stretch, s_p t_p
-        K.advance_stretch(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx_p.rij, ctx_p.dist, r, xi0, delta, ctx.L,
+        kn, kt, mu = self.kn, self.kt, self.spec.mu
+        xi_p = np.empty_like(xi0)  # the predictor's stretch, s_p t_p
+        K.advance_stretch(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx_p.rij, ctx_p.dist, ctx.radius, xi0, delta, ctx.L,
                           dt, kn, kt, mu, xi_p)
-        eul = np.empty((P, 2))  # Euler from the predicted state: (s_p + u_t,p dt) t_new
-        K.advance_stretch(ctx.pi, ctx.pj, ctx_p.rij, ctx_p.dist, ctx_new.rij, ctx_new.dist, r, xi_p, delta_p,
-                          ctx_p.L, dt, kn, kt, mu, eul)
-        new = 0.5 * (rot0 + eul)
-        lo = r[ctx.pi] + r[ctx.pj]
-        odd = (ctx.dist - lo < 0.0) & (ctx_p.dist - lo >= 0.0) & (ctx_new.dist - lo < 0.0)
-        if np.any(odd):
-            mean = np.empty((P, 2))
-            K.advance_stretch(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx_new.rij, ctx_new.dist, r, xi0,
-                              0.5 * (delta + delta_p), ctx.L, dt, kn, kt, mu, mean)
-            new[odd] = mean[odd]
-        if math.isfinite(mu):  # the Coulomb cap at the new geometry (a rotation by zero, then the cap)
-            K.advance_stretch(ctx.pi, ctx.pj, ctx_new.rij, ctx_new.dist, ctx_new.rij, ctx_new.dist, r, new.copy(),
-                              delta, ctx.L, 0.0, kn, kt, mu, new)
-        return new
+        return K.heun_stretch(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx_p.rij, ctx_p.dist, ctx_new.rij, ctx_new.dist,
+                              ctx.radius, xi0, xi_p, delta, delta_p, ctx.L, ctx_p.L, dt, kn, kt, mu)
 
     def max_slip_speed(self, ctx, delta):
         """Largest tangential slip speed of a contact (bounds the stretch increment per step)."""

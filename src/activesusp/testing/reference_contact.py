@@ -132,6 +132,23 @@ def advance_stretch(pi, pj, rij_old, dist_old, rij_new, dist_new, radius, stretc
     return xi
 
 
+def heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi0, xi_p, delta, delta_p,
+                 L, L_p, dt, kn, kt, mu):
+    """The Heun stretch: the mean of the start stretch rotated to the new geometry and the
+    Euler step from the predicted state; the mean-velocity step for pairs in contact at the
+    start and the end but not at the predicted geometry; the Coulomb cap at the end."""
+    rot0 = advance_stretch(pi, pj, rij, dist, rij_n, dist_n, radius, xi0, delta, L, 0.0, kn, kt, np.inf)
+    eul = advance_stretch(pi, pj, rij_p, dist_p, rij_n, dist_n, radius, xi_p, delta_p, L_p, dt, kn, kt, mu)
+    new = 0.5 * (rot0 + eul)
+    lo = radius[pi] + radius[pj]
+    odd = (dist < lo) & (dist_p >= lo) & (dist_n < lo)
+    mean = advance_stretch(pi, pj, rij, dist, rij_n, dist_n, radius, xi0, 0.5 * (delta + delta_p), L, dt, kn, kt, mu)
+    new[odd] = mean[odd]
+    if np.isfinite(mu):
+        new = advance_stretch(pi, pj, rij_n, dist_n, rij_n, dist_n, radius, new, delta, L, 0.0, kn, kt, mu)
+    return new
+
+
 def contact_energy(pi, pj, dist, radius, stretch, kn, kt):
     """``sum_{h<0} k_n h^2 / 2 + k_t |xi|^2 / 2``."""
     h = dist - radius[pi] - radius[pj]
