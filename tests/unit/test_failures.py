@@ -50,6 +50,16 @@ EXAMPLES = ROOT / "examples"
 
 SPD_CHECK_WINDOW = 16  # the pivot-check period proposed for auto_solver (qdldl)
 SMALL_OUT = {"log_every": 0.01, "trajectory_every": 0.01, "checkpoint_every": 0.01, "snapshot": False}
+#: the same outputs as --set overrides (Scene.load) and as command-line arguments
+SMALL_OUT_SETS = [f"output.{k}={str(v).lower()}" for k, v in SMALL_OUT.items()]
+
+
+def cli_failure(example, out, sets):
+    """``activesusp run examples/<example> --set ...`` (small outputs) must fail with exit
+    code 3; returns the error of its summary.json."""
+    args = [a for kv in [*sets, *SMALL_OUT_SETS] for a in ("--set", kv)]
+    assert cli.main(["run", str(EXAMPLES / example), "-o", str(out), "--quiet", *args]) == 3
+    return json.loads((out / "summary.json").read_text())["error"]
 
 
 # ---------------------------------------------------------------------------- test plugins
@@ -185,16 +195,9 @@ def test_nan_force_through_the_cli(tmp_path, test_plugins, capsys):
 # ---------------------------------------------------------------------------- overlap
 def test_overlap_beyond_hard_bound_cli(tmp_path, capsys):
     out = tmp_path / "run"
-    rc = cli.main([
-        "run", str(EXAMPLES / "excluded_volume_only.toml"), "-o", str(out), "--quiet",
-        "--set", "system.n=80", "--set", "system.phi=0.7",
-        "--set", "interactions.normal_contact.stiffness=fixed", "--set", "interactions.normal_contact.kn=0.5",
-        "--set", "run.strain=2", "--set", "output.trajectory_every=0.01", "--set", "output.checkpoint_every=0.01",
-        "--set", "output.log_every=0.01", "--set", "output.snapshot=false",
-    ])
-    assert rc == 3
-    summary = json.loads((out / "summary.json").read_text())
-    msg = summary["error"]
+    msg = cli_failure("excluded_volume_only.toml", out, [
+        "system.n=80", "system.phi=0.7", "interactions.normal_contact.stiffness=fixed",
+        "interactions.normal_contact.kn=0.5", "run.strain=2"])
     assert "overlap" in msg and "run.max_overlap=0.1" in msg
     assert "interactions.normal_contact.stiffness='auto'" in msg and "kn" in msg
     assert "run.max_displacement" in msg
@@ -215,8 +218,7 @@ def test_overlap_beyond_hard_bound_cli(tmp_path, capsys):
 def _soft_contact_scene(n=80):
     return Scene.load(EXAMPLES / "contact_only.toml", [
         f"system.n={n}", "system.phi=0.7", "interactions.frictional_contact.stiffness=fixed",
-        "interactions.frictional_contact.kn=0.5", "run.strain=2", "output.trajectory_every=0.01",
-        "output.checkpoint_every=0.01", "output.log_every=0.01", "output.snapshot=false"])
+        "interactions.frictional_contact.kn=0.5", "run.strain=2", *SMALL_OUT_SETS])
 
 
 def test_overlap_beyond_hard_bound_runner(tmp_path):
@@ -310,18 +312,11 @@ def test_solver_error_is_a_simulation_error(tmp_path, monkeypatch):
 # ---------------------------------------------------------------------------- dt_min
 def test_step_under_dt_min(tmp_path, capsys):
     out = tmp_path / "run"
-    rc = cli.main([
-        "run", str(EXAMPLES / "contact_only.toml"), "-o", str(out), "--quiet",
-        "--set", "system.n=80", "--set", "run.strain=1",
-        "--set", "run.max_displacement=1e-3", "--set", "run.dt_min=1e-4",
+    msg = cli_failure("contact_only.toml", out, [
+        "system.n=80", "run.strain=1", "run.max_displacement=1e-3", "run.dt_min=1e-4",
         # Euler: the step is bounded by the start-of-step speeds only, so the run gets going
         # before the contacts speed up; the predictor-corrector would reject at step 0
-        "--set", "run.integrator='euler'",
-        "--set", "output.trajectory_every=0.01", "--set", "output.checkpoint_every=0.01",
-        "--set", "output.log_every=0.01", "--set", "output.snapshot=false",
-    ])
-    assert rc == 3
-    msg = json.loads((out / "summary.json").read_text())["error"]
+        "run.integrator='euler'"])
     for w in ("run.dt_min=0.0001", "fastest particle", "run.max_displacement", "torque", "stiffness"):
         assert w in msg, msg
     m = re.search(r"step (\d+) .*fastest particle (\d+)", msg)
@@ -332,8 +327,7 @@ def test_step_under_dt_min(tmp_path, capsys):
 def test_step_under_dt_min_runner_fields(tmp_path):
     scene = Scene.load(EXAMPLES / "contact_only.toml", [
         "system.n=80", "run.strain=1", "run.max_displacement=1e-3", "run.dt_min=1e-4", "run.integrator='euler'",
-        "output.trajectory_every=0.01", "output.checkpoint_every=0.01", "output.log_every=0.01",
-        "output.snapshot=false"])
+        *SMALL_OUT_SETS])
     out = tmp_path / "run"
     err = run_until_failure(scene, out)
     assert err.kind == "dt_min" and len(err.particles) == 1
