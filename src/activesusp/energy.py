@@ -12,7 +12,8 @@ Dot every particle's force balance with its translational disturbance velocity
                   + sum_{other pair plugins} F_ij . (L r_ij)
     D_drag        = sum_k [6 pi eta0 a_k |Delta_U,k|^2 + 8 pi eta0 a_k^3 Delta_w,k^2]
     D_lubrication = sum_p W_p . R_L,p . W_p         (kernel ``lubrication_dissipation``)
-    D_dashpot     = sum_{h<0} gamma_n u_n^2 + gamma_t u_t^2   (kernel ``contact.dissipation``)
+    D_dashpot     = sum_{h<0} gamma_n u_n^2 + gamma_t u_t^2   (kernel ``contact.dissipation``;
+                    the study's contact dashpot: minus its lab-frame power, ``dissipation``)
     D_slip        = sum_{sliding} k_t |xi| (sign(xi_t) u_t - v_cap)   (Coulomb slip, >= 0)
     dEdt_elastic  = sum_{h<0} k_n h u_n + k_t xi . (d xi/dt)  (analytic, fixed k_n, k_t)
 
@@ -126,11 +127,13 @@ def _contact_rates(inter, ctx, delta, n, t, du, om_i, om_j):
     h = ctx.dist - ai - aj
     c = h < 0.0
     kn, kt = inter.kn, inter.kt
+    if getattr(inter, "scaled", False):  # the pair constants k abar (stiffness_scaling)
+        kn, kt = kn * 0.5 * (ai + aj), kt * 0.5 * (ai + aj)
     un = np.einsum("pa,pa->p", n, du)
     ut = np.einsum("pa,pa->p", t, du) - ai * om_i - aj * om_j
-    dedt = kn * float(np.sum(h[c] * un[c]))
+    dedt = float(np.sum((kn * h * un)[c]))
     n_c = int(np.count_nonzero(c))
-    if not getattr(inter, "frictional", False) or kt == 0.0:
+    if not getattr(inter, "frictional", False) or inter.kt == 0.0:
         return dedt, 0.0, 0, 0, n_c
     xi = inter.stretch(ctx)
     xin = np.einsum("pa,pa->p", xi, n)
@@ -147,7 +150,7 @@ def _contact_rates(inter, ctx, delta, n, t, du, om_i, om_j):
         v_stick = sgn * ut
         v_cap = -mu * kn * un / kt
         sliding = at_cap & (v_stick > v_cap)
-        slip[sliding] = kt * np.abs(xit[sliding]) * (v_stick[sliding] - v_cap[sliding])
+        slip[sliding] = (kt * np.abs(xit) * (v_stick - v_cap))[sliding]
         n_cap, n_slide = int(np.count_nonzero(at_cap)), int(np.count_nonzero(sliding))
     d_slip = float(np.sum(slip[c]))
     dedt += float(np.sum(p_t[c])) - d_slip
@@ -203,9 +206,7 @@ def power_balance(sim, ctx, delta, sig: dict | None = None) -> dict:
                 lever_e += float(np.sum((ctx.dist - (a[ctx.pi] + a[ctx.pj]))
                                         * np.einsum("pa,pa->p", f, n @ e.T)))
         elif kind == "contact":
-            gn, gt = inter._gammas()
-            f, tq = KC.contact_pair_forces(ctx.pi, ctx.pj, ctx.rij, ctx.dist, a, inter.stretch(ctx), inter.kn,
-                                           inter.kt, gn, gt, L, delta)
+            f, tq = inter.pair_forces_and_torques(ctx, delta)
             w = float(np.sum(_flow_terms(L, om, ctx.rij, f, tq)))
             out["P_flow"] += w
             out["P_flow_virial"] += w

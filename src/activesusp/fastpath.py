@@ -61,6 +61,10 @@ def ineligible(sim) -> str | None:
     c = cont[0]
     if c.spec.gamma_n != 0.0 or getattr(c.spec, "gamma_t", 0.0) != 0.0:
         return "contact dashpots"
+    if c.spec.damping != "lubrication":
+        return "the study's contact dashpot (damping = 'relaxation_time')"
+    if c.scaled and not np.all(sim.state.radius == 1.0):
+        return "springs scaled by the mean radius of unequal spheres"
     return None
 
 

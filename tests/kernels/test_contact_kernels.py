@@ -287,3 +287,89 @@ def test_adapt_factor_piecewise():
     for value, expected in [(0.0, 0.9995), (0.0049, 0.9995), (0.005, 1.0), (0.0099, 1.0), (0.01, 1.0),
                             (0.0104, 1.04), (0.0106, 1.05), (0.5, 1.05)]:
         assert adapt_factor(value, target) == pytest.approx(expected, rel=1e-12), value
+
+
+# --- the study's contact model: spring scaling and the contact dashpot (LF_DEM) ----------------
+
+def test_scaled_springs_energy_and_pair_forces_match_reference(system):
+    s = system
+    N, P = s["radius"].size, s["pi"].size
+    g = (s["pi"], s["pj"], s["rij"], s["dist"], s["radius"])
+    F, T = np.zeros((N, 2)), np.zeros(N)
+    fn, ft = np.zeros(P), np.zeros((P, 2))
+    K.contact_springs(*g, s["stretch"], 1000.0, 700.0, F, T, fn, ft, True)
+    Fr, Tr, fnr, ftr = R.contact_springs(*g, s["stretch"], 1000.0, 700.0, scaled=True)
+    np.testing.assert_allclose(F, Fr, rtol=RTOL, atol=1e-12)
+    np.testing.assert_allclose(T, Tr, rtol=RTOL, atol=1e-12)
+    np.testing.assert_allclose(fn, fnr, rtol=RTOL, atol=0)
+    np.testing.assert_allclose(ft, ftr, rtol=RTOL, atol=0)
+    e = K.contact_energy(s["pi"], s["pj"], s["dist"], s["radius"], s["stretch"], 1000.0, 300.0, True)
+    assert e == pytest.approx(R.contact_energy(s["pi"], s["pj"], s["dist"], s["radius"], s["stretch"], 1000.0,
+                                               300.0, scaled=True), rel=RTOL)
+    f, t = K.contact_pair_forces(*g, s["stretch"], 1000.0, 700.0, 3.0, 1.5, s["L"], s["delta"], True)
+    fr, tr = R.contact_pair_forces(*g, s["stretch"], 1000.0, 700.0, 3.0, 1.5, s["L"], s["delta"], scaled=True)
+    np.testing.assert_allclose(f, fr, rtol=1e-11, atol=1e-11)
+    np.testing.assert_allclose(t, tr, rtol=1e-11, atol=1e-11)
+
+
+def test_scaling_is_exactly_by_the_mean_radius(system):
+    """Scaled springs of a pair equal the unscaled ones times (a_i + a_j)/2, bit for bit for unit radii."""
+    s = random_system(7, polydisperse=False)
+    N, P = s["radius"].size, s["pi"].size
+    out = []
+    for scaled in (False, True):
+        F, T = np.zeros((N, 2)), np.zeros(N)
+        K.contact_springs(s["pi"], s["pj"], s["rij"], s["dist"], s["radius"], s["stretch"], 1000.0, 700.0,
+                          F, T, np.zeros(P), np.zeros((P, 2)), scaled)
+        out.append((F, T))
+    assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
+
+
+@pytest.mark.parametrize("cn,ct", [(40.0, 6.9), (1000.0, 0.0), (0.0, 3.0)])
+def test_jo_dashpot_blocks_match_reference(system, cn, ct):
+    s = system
+    N, P = s["radius"].size, s["pi"].size
+    g = (s["pi"], s["pj"], s["rij"], s["dist"], s["radius"])
+    blocks, F, T = np.zeros((P, 6, 6)), np.zeros((N, 2)), np.zeros(N)
+    K.jo_dashpot_blocks(*g, cn, ct, s["L"], blocks, F, T)
+    Br, Fr, Tr = R.jo_dashpot_blocks(*g, cn, ct, s["L"])
+    scale = max(cn, ct)
+    np.testing.assert_allclose(blocks, Br, rtol=1e-12, atol=1e-13 * scale)
+    np.testing.assert_allclose(F, Fr, rtol=1e-12, atol=1e-13 * scale)
+    np.testing.assert_allclose(T, Tr, rtol=1e-12, atol=1e-13 * scale)
+    # symmetric, positive semi-definite, and nothing for pairs with a gap
+    np.testing.assert_allclose(blocks, np.transpose(blocks, (0, 2, 1)), atol=1e-12 * scale)
+    assert min(np.linalg.eigvalsh(b).min() for b in blocks) >= -1e-10 * scale
+    gap = s["dist"] - s["radius"][s["pi"]] - s["radius"][s["pj"]] >= 0
+    assert np.all(blocks[gap] == 0.0)
+    f, t = K.jo_dashpot_pair_forces(*g, cn, ct, s["L"], s["delta"])
+    law = R.jo_dashpot_law(*g, cn, ct, s["L"], s["delta"])
+    np.testing.assert_allclose(f, law[:, 0:2], rtol=1e-11, atol=1e-12 * scale)
+    np.testing.assert_allclose(t, law[:, [2, 5]], rtol=1e-11, atol=1e-12 * scale)
+
+
+def test_jo_dashpot_equals_lubrication_at_contact_for_equal_spheres():
+    """With c_n = 1/delta and c_t = ln(1/delta) the study's dashpot is the lubrication block at
+    contact, and for equal spheres its affine term (at the actual separation, torques a n x F)
+    tends to lubrication's R'_L : E (lever a_i + a_j, Y^G/Y^H) as the overlap -> 0: the two
+    models differ by O(|xi|) there (reference README, convention (i))."""
+    from activesusp._kernels.lubrication import lubrication_blocks
+
+    delta = 1e-3
+    L = np.array([[0.3, 1.0], [-0.2, -0.3]])
+    radius = np.ones(2)
+    pi, pj = np.array([0]), np.array([1])
+    for theta in np.linspace(0.0, np.pi, 7):
+        n = np.array([[np.cos(theta), np.sin(theta)]])
+        res = []
+        for h, kern in ((0.0, "lub"), (-1e-9, "jo")):
+            d = np.array([2.0 + h])
+            b, F, T = np.zeros((1, 6, 6)), np.zeros((2, 2)), np.zeros(2)
+            if kern == "lub":
+                lubrication_blocks(pi, pj, d[:, None] * n, d, radius, delta, 0.5, L, b, F, T)
+            else:
+                K.jo_dashpot_blocks(pi, pj, d[:, None] * n, d, radius, 1.0 / delta, np.log(1.0 / delta), L, b, F, T)
+            res.append((b, F, T))
+        np.testing.assert_allclose(res[1][0], res[0][0], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(res[1][1], res[0][1], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(res[1][2], res[0][2], rtol=0, atol=1e-6)

@@ -71,6 +71,8 @@ CASES = {
     "negative rate, torque -60": dict(contact="frictional_contact", rate=-1.0, torque=-60.0),
     "dense phi=0.7": dict(contact="frictional_contact", phi=0.7, mu=1.0),
     "bidisperse 1 : 1.4": dict(contact="frictional_contact", radii=[1.0, 1.4], mu=1.0),
+    "springs scaled by the mean radius (unit radii)": dict(contact="frictional_contact", mu=1.0,
+                                                            stiffness_scaling="mean_radius"),
 }
 
 
@@ -203,6 +205,9 @@ def test_gap_monitor_sees_the_fused_steps():
 @pytest.mark.parametrize("change, reason", [
     ({"interactions": {"stokes_drag": {}, "lubrication": {}, "frictional_contact": {}}}, "not diagonal"),
     ({"interactions": {"stokes_drag": {}, "frictional_contact": {"gamma_n": 1.0}}}, "not diagonal"),
+    ({"interactions": {"stokes_drag": {}, "frictional_contact": {"damping": "relaxation_time"}}}, "not diagonal"),
+    ({"system": {"n": 60, "phi": 0.5, "seed": 3, "radii": [1.0, 1.4]},
+      "interactions": {"stokes_drag": {}, "frictional_contact": {"stiffness_scaling": "mean_radius"}}}, "mean radius"),
     ({"run": {"strain": 1.0, "integrator": "euler"}}, "predictor-corrector"),
     ({"flow": {"kind": "planar_extension", "rate": 0.5}}, "planar_extension"),
     ({"flow": {"kind": "simple_shear", "rate": {"of": "strain", "kind": "steps", "at": [0, 1], "values": [1.0, -1.0]}}},

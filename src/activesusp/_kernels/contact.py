@@ -64,6 +64,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .lubrication import _block, coefficients
+
 
 @njit(cache=True)
 def _slip_velocity(i, j, rx, ry, nx, ny, ai, aj, delta, L):
@@ -114,7 +116,19 @@ def spring_rate(kn, kt, a_min):
 
 
 @njit(cache=True)
-def contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, fn_out, ft_out):
+def pair_stiffness(kn, kt, ai, aj, scaled):
+    """The spring constants of a pair: ``(k_n, k_t)``, or with ``scaled`` ``(k_n abar, k_t
+    abar)``, ``abar = (a_i + a_j) / 2`` (LF_DEM's convention, Contact.cpp:35-45: the springs
+    act on the reduced overlap h / abar with constants k abar^2). The Coulomb bound
+    ``k_t |xi| <= mu k_n |h|`` is the same either way (abar cancels)."""
+    if scaled:
+        abar = 0.5 * (ai + aj)
+        return kn * abar, kt * abar
+    return kn, kt
+
+
+@njit(cache=True)
+def contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, fn_out, ft_out, scaled=False):
     """Add the contact springs of overlapping pairs into ``F`` (N, 2) and ``T`` (N,).
 
     For every pair with ``h = dist - a_i - a_j < 0``::
@@ -123,7 +137,10 @@ def contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, fn_out, ft
         T_i += a_i n x (k_t xi),    T_j += a_j n x (k_t xi)
 
     (Cundall & Strack 1979; tangential spring as in Luding 2008 and Mari et al. 2014).
-    ``kt = 0`` gives normal-only (frictionless) contact. Writes, for every pair,
+    ``kt = 0`` gives normal-only (frictionless) contact. With ``scaled`` (the study's
+    ``stiffness_scaling = "mean_radius"``, LF_DEM Contact.cpp:35-45) both springs are scaled
+    by the pair's mean radius ``abar = (a_i + a_j) / 2``: ``k_n abar h n + k_t abar xi``
+    (:func:`pair_stiffness`). Writes, for every pair,
     ``fn_out[p] = k_n h`` (<= 0, negative = repulsive; 0 if not in contact) and
     ``ft_out[p] = k_t xi`` (force on i; 0 if not in contact).
 
@@ -146,9 +163,10 @@ def contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, fn_out, ft
             continue
         nx = rij[p, 0] / d
         ny = rij[p, 1] / d
-        fn = kn * h
-        ftx = kt * stretch[p, 0]
-        fty = kt * stretch[p, 1]
+        knp, ktp = pair_stiffness(kn, kt, ai, aj, scaled)
+        fn = knp * h
+        ftx = ktp * stretch[p, 0]
+        fty = ktp * stretch[p, 1]
         fx = fn * nx + ftx
         fy = fn * ny + fty
         F[i, 0] += fx
@@ -339,13 +357,17 @@ def heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi0, x
 
 
 @njit(cache=True)
-def contact_energy(pi, pj, dist, radius, stretch, kn, kt):
-    """Elastic energy ``sum_{h<0} (k_n h^2 / 2 + k_t |xi|^2 / 2)`` of the contact springs."""
+def contact_energy(pi, pj, dist, radius, stretch, kn, kt, scaled=False):
+    """Elastic energy ``sum_{h<0} (k_n h^2 / 2 + k_t |xi|^2 / 2)`` of the contact springs
+    (with ``scaled`` the pair constants of :func:`pair_stiffness`)."""
     e = 0.0
     for p in range(pi.shape[0]):
-        h = dist[p] - radius[pi[p]] - radius[pj[p]]
+        ai = radius[pi[p]]
+        aj = radius[pj[p]]
+        h = dist[p] - ai - aj
         if h < 0.0:
-            e += 0.5 * kn * h * h + 0.5 * kt * (stretch[p, 0] ** 2 + stretch[p, 1] ** 2)
+            knp, ktp = pair_stiffness(kn, kt, ai, aj, scaled)
+            e += 0.5 * knp * h * h + 0.5 * ktp * (stretch[p, 0] ** 2 + stretch[p, 1] ** 2)
     return e
 
 
@@ -413,13 +435,14 @@ def dissipation(pi, pj, rij, dist, radius, gamma_n, gamma_t, L, delta):
 
 
 @njit(cache=True)
-def contact_pair_forces(pi, pj, rij, dist, radius, stretch, kn, kt, gamma_n, gamma_t, L, delta):
+def contact_pair_forces(pi, pj, rij, dist, radius, stretch, kn, kt, gamma_n, gamma_t, L, delta, scaled=False):
     """Per-pair contact force and torques (springs + dashpots) for the velocities ``delta``.
 
     Returns ``(fij, tij)``: ``fij`` (P, 2) the force on i exerted by j,
     ``F_ij = k_n h n + gamma_n u_n n + k_t xi + gamma_t u_t t``, and ``tij`` (P, 2) the
     torques ``(T_i, T_j) = (a_i, a_j) n x F_t`` with ``F_t = k_t xi + gamma_t u_t t``.
-    Zero for pairs not in contact. Used for the stress virial ``-sum r_ij F_ij``.
+    Zero for pairs not in contact. Used for the stress virial ``-sum r_ij F_ij``. ``scaled``:
+    the pair constants of :func:`pair_stiffness`.
     """
     P = pi.shape[0]
     fij = np.zeros((P, 2))
@@ -438,9 +461,10 @@ def contact_pair_forces(pi, pj, rij, dist, radius, stretch, kn, kt, gamma_n, gam
         nx = rx / d
         ny = ry / d
         un, ut = _slip_velocity(i, j, rx, ry, nx, ny, ai, aj, delta, L)
-        fn = kn * h + gamma_n * un
-        ftx = kt * stretch[p, 0] - gamma_t * ut * ny
-        fty = kt * stretch[p, 1] + gamma_t * ut * nx
+        knp, ktp = pair_stiffness(kn, kt, ai, aj, scaled)
+        fn = knp * h + gamma_n * un
+        ftx = ktp * stretch[p, 0] - gamma_t * ut * ny
+        fty = ktp * stretch[p, 1] + gamma_t * ut * nx
         fij[p, 0] = fn * nx + ftx
         fij[p, 1] = fn * ny + fty
         tq = nx * fty - ny * ftx
@@ -481,3 +505,102 @@ def max_slip_speed(pi, pj, rij, dist, radius, delta, L):
         if abs(ut[p]) > m:
             m = abs(ut[p])
     return m
+
+
+# --- the study's contact dashpot (LF_DEM's ContactDashpot) ---------------------------------
+
+
+@njit(cache=True)
+def _jo_strain(nx, ny, rx, ry, ai, aj, k_x, k_y, be_i, be_j, L):
+    """Affine force on i and torques of the study's contact dashpot (LF_DEM
+    ContactDashpot.cpp:342-441): the dashpot's force for the imposed velocities at the actual
+    separation r, with the torques split by the radii::
+
+        F_i^E = k_x (n . L r) n + k_y (t . L r) t - (be_i + be_j) Omega_inf t
+        T_i^E = a_i n x F_i^E = a_i t . F_i^E,   T_j^E = a_j t . F_i^E
+
+    Returns (Fx_i, Fy_i, T_i, T_j); the force on j is -F_i^E."""
+    omega_inf = 0.5 * (L[1, 0] - L[0, 1])
+    lrx = L[0, 0] * rx + L[0, 1] * ry
+    lry = L[1, 0] * rx + L[1, 1] * ry
+    fn = k_x * (nx * lrx + ny * lry)
+    ft = k_y * (-ny * lrx + nx * lry) - (be_i + be_j) * omega_inf
+    return fn * nx - ft * ny, fn * ny + ft * nx, ai * ft, aj * ft
+
+
+@njit(cache=True)
+def jo_dashpot_blocks(pi, pj, rij, dist, radius, cn, ct, L, blocks, F, T):
+    r"""Add the study's contact dashpot of overlapping pairs (h < 0): pair blocks and their
+    affine right-hand side (docs/contact_models.md; LF_DEM ContactDashpot.cpp:65-441).
+
+    The velocity part is the leading-term two-sphere block of the lubrication kernel
+    (``_kernels.lubrication``: Jeffrey & Onishi's X^A, Y^A, Y^B, Y^C) with the squeeze factor
+    1/(xi + delta) replaced by ``cn`` and the log factor by ``ct``::
+
+        X^A_11 = a_i g1(lambda) c_n,  Y^A_11 = a_i g2A(lambda) c_t,  Y^B_11 = (2/3) a_i^2 g2B(lambda) c_t, ...
+
+    and the affine part is :func:`_jo_strain` (at the actual separation, torques a_i n x F and
+    a_j n x F), which for unequal radii is *not* ``-R . V_inf`` (the block keeps the Y^B couplings).
+
+    Arguments: pi, pj, rij, dist, radius as in :func:`contact_springs`; cn, ct the normal and
+    tangential factors (``4 k_n t_n`` or ``1/delta``; ``ln(1/delta)``, ``6 k_t t_t`` or 0);
+    L (2, 2); blocks (P, 6, 6), F (N, 2), T (N,) accumulated in place.
+    """
+    for p in range(pi.shape[0]):
+        i = pi[p]
+        j = pj[p]
+        ai = radius[i]
+        aj = radius[j]
+        d = dist[p]
+        if d - ai - aj >= 0.0:
+            continue
+        co = coefficients(ai, aj, cn, ct)
+        nx = rij[p, 0] / d
+        ny = rij[p, 1] / d
+        _block(co[0], co[1], co[2], co[3], co[4], co[5], co[6], nx, ny, blocks[p])
+        fx, fy, ti, tj = _jo_strain(nx, ny, rij[p, 0], rij[p, 1], ai, aj, co[0], co[1], co[2], co[3], L)
+        F[i, 0] += fx
+        F[i, 1] += fy
+        F[j, 0] -= fx
+        F[j, 1] -= fy
+        T[i] += ti
+        T[j] += tj
+
+
+@njit(cache=True)
+def jo_dashpot_pair_forces(pi, pj, rij, dist, radius, cn, ct, L, delta):
+    """Per-pair force on i and torques (T_i, T_j) of the study's contact dashpot for the solved
+    disturbance ``delta`` (3N,): ``-R_D . (Delta_i, Delta_j) + (F^E, T^E)``
+    (:func:`jo_dashpot_blocks`); zero for pairs not in contact. Returns (fij, tij), (P, 2) each."""
+    P = pi.shape[0]
+    fij = np.zeros((P, 2))
+    tij = np.zeros((P, 2))
+    blk = np.empty((6, 6))
+    v = np.empty(6)
+    for p in range(P):
+        i = pi[p]
+        j = pj[p]
+        ai = radius[i]
+        aj = radius[j]
+        d = dist[p]
+        if d - ai - aj >= 0.0:
+            continue
+        co = coefficients(ai, aj, cn, ct)
+        nx = rij[p, 0] / d
+        ny = rij[p, 1] / d
+        blk[:, :] = 0.0
+        _block(co[0], co[1], co[2], co[3], co[4], co[5], co[6], nx, ny, blk)
+        for c in range(3):
+            v[c] = delta[3 * i + c]
+            v[3 + c] = delta[3 * j + c]
+        fx, fy, ti, tj = _jo_strain(nx, ny, rij[p, 0], rij[p, 1], ai, aj, co[0], co[1], co[2], co[3], L)
+        for c in range(6):
+            fx -= blk[0, c] * v[c]
+            fy -= blk[1, c] * v[c]
+            ti -= blk[2, c] * v[c]
+            tj -= blk[5, c] * v[c]
+        fij[p, 0] = fx
+        fij[p, 1] = fy
+        tij[p, 0] = ti
+        tij[p, 1] = tj
+    return fij, tij

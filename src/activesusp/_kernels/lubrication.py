@@ -129,6 +129,17 @@ def _pair_terms(a, b, d, delta):
     xi = 2.0 * d / s - 2.0
     g_sq = 1.0 / (max(xi, 0.0) + delta)
     g_log = max(log(g_sq), 0.0)
+    return (xi,) + coefficients(a, b, g_sq, g_log)
+
+
+@njit(cache=True)
+def coefficients(a, b, g_sq, g_log):
+    """The dimensional leading-term coefficients of a pair of radii a, b for the squeeze
+    factor ``g_sq`` (the 1/xi terms) and the log factor ``g_log`` (the ln(1/xi) terms):
+    ``(k_x, k_y, be_i, be_j, c_ii, c_jj, c_ij, xg, yg, th_i, th_j, xm, ym, sh_i, sh_j)`` as
+    returned by :func:`_pair_terms` after xi. The contact dashpot of the study's contact model
+    (``_kernels.contact.jo_dashpot_blocks``) uses the same forms with its own factors."""
+    s = a + b
     s2 = s * s
     s3 = s2 * s
     ab = a * b
@@ -157,7 +168,7 @@ def _pair_terms(a, b, d, delta):
     ym = ((4.0 / 15.0) * a2 * ab * (a2 - ab + 4.0 * b2)
           + (2.0 / 15.0) * ab * ab * (7.0 * a2 - 10.0 * ab + 7.0 * b2)
           + (4.0 / 15.0) * ab * b2 * (4.0 * a2 - ab + b2)) / s3 * g_log
-    return (xi, k_x, k_y, be_i, be_j, c_ii, c_jj, c_ij, xg_i - xg_j, yg_i - yg_j,
+    return (k_x, k_y, be_i, be_j, c_ii, c_jj, c_ij, xg_i - xg_j, yg_i - yg_j,
             2.0 * (yh_ii + yh_ji), 2.0 * (yh_jj + yh_ij), xm, ym, yh_ii + yh_ji, yh_ij + yh_jj)
 
 
@@ -215,17 +226,20 @@ def _pair_velocity(i, j, dvec, v):
 
 
 @njit(cache=True)
-def lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, T):
+def lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, T, skip_contact=False):
     """ADD the pair blocks R_L to ``blocks`` (P, 6, 6) and R'_L : E to ``F`` (N, 2), ``T`` (N,).
 
-    Pairs with ``xi >= xi_max`` are left untouched. Returns the number of active pairs.
+    Pairs with ``xi >= xi_max`` are left untouched, and with ``skip_contact`` also the pairs in
+    contact (``d < a_i + a_j``), whose dashpot is then the contact law's (the study's contact
+    model, LF_DEM: lubrication acts only for ``a_i + a_j < d``). The same flag in the other
+    kernels of this module. Returns the number of active pairs.
     """
     n_active = 0
     for p in range(pi.shape[0]):
         i = pi[p]
         j = pj[p]
         terms = _pair_terms(radius[i], radius[j], dist[p], delta)
-        if terms[0] >= xi_max:
+        if terms[0] >= xi_max or (skip_contact and dist[p] - radius[i] - radius[j] < 0.0):
             continue
         n_active += 1
         nx = rij[p, 0] / dist[p]
@@ -243,7 +257,7 @@ def lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, T
 
 
 @njit(cache=True)
-def lubrication_pair_forces(pi, pj, rij, dist, radius, delta, xi_max, L, dvec, f_out, t_out):
+def lubrication_pair_forces(pi, pj, rij, dist, radius, delta, xi_max, L, dvec, f_out, t_out, skip_contact=False):
     """Per-pair lubrication force and torques for a solved Delta (``dvec`` (3N,)).
 
     Overwrites ``f_out`` (P, 2) with the force on i exerted by j (the force on j is its
@@ -260,7 +274,7 @@ def lubrication_pair_forces(pi, pj, rij, dist, radius, delta, xi_max, L, dvec, f
         i = pi[p]
         j = pj[p]
         terms = _pair_terms(radius[i], radius[j], dist[p], delta)
-        if terms[0] >= xi_max:
+        if terms[0] >= xi_max or (skip_contact and dist[p] - radius[i] - radius[j] < 0.0):
             continue
         nx = rij[p, 0] / dist[p]
         ny = rij[p, 1] / dist[p]
@@ -280,7 +294,7 @@ def lubrication_pair_forces(pi, pj, rij, dist, radius, delta, xi_max, L, dvec, f
 
 
 @njit(cache=True)
-def lubrication_stresslets(pi, pj, rij, dist, radius, delta, xi_max, L, dvec, s_out):
+def lubrication_stresslets(pi, pj, rij, dist, radius, delta, xi_max, L, dvec, s_out, skip_contact=False):
     """Per-pair stresslet S = S_i + S_j (LF_DEM form ``R_SU . V + R_SE : E``), in-plane.
 
     Overwrites ``s_out`` (P, 2, 2) (zero for inactive pairs); the lubrication stress in
@@ -292,7 +306,7 @@ def lubrication_stresslets(pi, pj, rij, dist, radius, delta, xi_max, L, dvec, s_
         i = pi[p]
         j = pj[p]
         terms = _pair_terms(radius[i], radius[j], dist[p], delta)
-        if terms[0] >= xi_max:
+        if terms[0] >= xi_max or (skip_contact and dist[p] - radius[i] - radius[j] < 0.0):
             continue
         nx = rij[p, 0] / dist[p]
         ny = rij[p, 1] / dist[p]
@@ -313,7 +327,7 @@ def lubrication_stresslets(pi, pj, rij, dist, radius, delta, xi_max, L, dvec, s_
 
 
 @njit(cache=True)
-def lubrication_dissipation(pi, pj, rij, dist, radius, delta, xi_max, L, dvec):
+def lubrication_dissipation(pi, pj, rij, dist, radius, delta, xi_max, L, dvec, skip_contact=False):
     """Power dissipated by lubrication, ``sum_p [V.R_L.V - 2 V.(R'_L:E) + E:M:E]`` (>= 0).
 
     Equals ``sum_p (-(F_H . V) + S : E)`` and ``sum_p W.R_L.W`` with W the lab-frame pair
@@ -326,7 +340,7 @@ def lubrication_dissipation(pi, pj, rij, dist, radius, delta, xi_max, L, dvec):
         i = pi[p]
         j = pj[p]
         terms = _pair_terms(radius[i], radius[j], dist[p], delta)
-        if terms[0] >= xi_max:
+        if terms[0] >= xi_max or (skip_contact and dist[p] - radius[i] - radius[j] < 0.0):
             continue
         nx = rij[p, 0] / dist[p]
         ny = rij[p, 1] / dist[p]

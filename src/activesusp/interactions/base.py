@@ -115,6 +115,17 @@ class Interaction:
         step's stability bound (Simulation._stiff_dt); 0 = no bound."""
         return 0.0
 
+    def gap_regularization(self) -> float | None:
+        """The lubrication regularization delta this interaction uses (None: not a lubrication
+        law). The study's contact dashpot takes its factors 1/delta and ln(1/delta) from it."""
+        return None
+
+    def replaces_lubrication_in_contact(self) -> bool:
+        """True if this interaction supplies the whole hydrodynamic resistance of overlapping
+        pairs (the study's contact model, ``damping = "relaxation_time"``): lubrication then
+        acts only on pairs with a gap, as in LF_DEM."""
+        return False
+
     def max_slip_speed(self, ctx, delta: np.ndarray) -> float:
         """Largest relative speed this interaction needs resolved per step (0 = none)."""
         return 0.0

@@ -28,6 +28,38 @@ def _mu(inst, attr, v):
         raise ValueError(f"{attr.name}={v} must be >= 0 (inf: no sliding, the study's model; 1: the usual choice)")
 
 
+DAMPINGS = ("lubrication", "relaxation_time")
+SCALINGS = ("none", "mean_radius")
+
+MODEL_PARAMETERS = """The contact model's parameters, shared by both contact laws.
+
+    damping : what resists the relative motion of overlapping pairs.
+        "lubrication" (default, activesusp's continuous model): the lubrication of the scene,
+        held at its contact value, plus the optional dashpots gamma_n, gamma_t.
+        "relaxation_time" (the study's model, LF_DEM's contact dashpot): lubrication is
+        switched off in contact and replaced by a Jeffrey-Onishi dashpot whose normal factor is
+        4 k_n t_n (t_n = relaxation_time; 1/delta if t_n = 0) and whose tangential factor is
+        ln(1/delta) (6 k_t t_t if relaxation_time_tan > 0), with the imposed-flow term at the
+        actual separation and torques a_i n x F, a_j n x F (docs/contact_models.md).
+    relaxation_time : t_n of damping = "relaxation_time" (LF_DEM's default 1e-3; units
+        1/|gammadot|); 0 means the squeeze value 1/delta of the scene's lubrication.
+    relaxation_time_tan : t_t of damping = "relaxation_time"; 0 (default) means the
+        lubrication's tangential value ln(1/delta) (none without lubrication).
+    stiffness_scaling : "none" (F_n = k_n h n, F_t = k_t xi) or "mean_radius" (LF_DEM:
+        F_n = k_n abar h n, F_t = k_t abar xi, abar = (a_i + a_j)/2; identical for unit radii).
+"""
+
+
+def _check_model(spec):
+    if spec.damping == "relaxation_time":
+        extra = [f for f in ("gamma_n", "gamma_t") if getattr(spec, f, 0.0) > 0]
+        if extra:
+            raise ValueError(
+                f"{extra[0]}={getattr(spec, extra[0])}: the extra dashpot belongs to damping='lubrication'; with "
+                "damping='relaxation_time' the contact dashpot is set by relaxation_time (and relaxation_time_tan): "
+                f"remove {extra[0]} or use damping='lubrication'")
+
+
 @attrs.frozen
 class NormalContactSpec:
     """Normal contact.
@@ -37,12 +69,21 @@ class NormalContactSpec:
     gamma_n : normal dashpot (units 6 pi eta0 a); implicit (enters the resistance matrix).
     stiffness : "fixed" or "auto" (adapt kn so the largest overlap stays under target_overlap).
     target_overlap : the overlap bound of the automatic mode, relative to the smaller radius.
+    damping, relaxation_time, relaxation_time_tan, stiffness_scaling : the contact model
+        (:data:`MODEL_PARAMETERS`).
     """
 
     kn: float = attrs.field(default=2000.0, validator=_pos)
     gamma_n: float = attrs.field(default=0.0, validator=_nonneg)
     stiffness: str = attrs.field(default="auto", validator=attrs.validators.in_(("fixed", "auto")))
     target_overlap: float = attrs.field(default=0.02, validator=_pos)
+    damping: str = attrs.field(default="lubrication", validator=attrs.validators.in_(DAMPINGS))
+    relaxation_time: float = attrs.field(default=1e-3, validator=_nonneg)
+    relaxation_time_tan: float = attrs.field(default=0.0, validator=_nonneg)
+    stiffness_scaling: str = attrs.field(default="none", validator=attrs.validators.in_(SCALINGS))
+
+    def __attrs_post_init__(self):
+        _check_model(self)
 
 
 @attrs.frozen
@@ -54,6 +95,8 @@ class FrictionalContactSpec:
     gamma_t : tangential dashpot (implicit).
     mu : Coulomb friction coefficient (inf = never slides, the study's model).
     target_stretch : the stretch bound of the automatic mode (relative to the smaller radius).
+    damping, relaxation_time, relaxation_time_tan, stiffness_scaling : the contact model
+        (:data:`MODEL_PARAMETERS`).
     """
 
     kn: float = attrs.field(default=2000.0, validator=_pos)
@@ -64,6 +107,13 @@ class FrictionalContactSpec:
     stiffness: str = attrs.field(default="auto", validator=attrs.validators.in_(("fixed", "auto")))
     target_overlap: float = attrs.field(default=0.02, validator=_pos)
     target_stretch: float = attrs.field(default=0.02, validator=_pos)
+    damping: str = attrs.field(default="lubrication", validator=attrs.validators.in_(DAMPINGS))
+    relaxation_time: float = attrs.field(default=1e-3, validator=_nonneg)
+    relaxation_time_tan: float = attrs.field(default=0.0, validator=_nonneg)
+    stiffness_scaling: str = attrs.field(default="none", validator=attrs.validators.in_(SCALINGS))
+
+    def __attrs_post_init__(self):
+        _check_model(self)
 
 
 class NormalContact(Interaction):
@@ -102,13 +152,38 @@ class NormalContact(Interaction):
     frictional = False
 
     def has_pair_resistance(self):
+        if self.spec.damping == "relaxation_time":
+            return any(c > 0 for c in self.dashpot_factors())
         return self.spec.gamma_n > 0 or getattr(self.spec, "gamma_t", 0.0) > 0
+
+    @property
+    def scaled(self) -> bool:
+        """Whether the springs are scaled by the pair's mean radius (stiffness_scaling)."""
+        return self.spec.stiffness_scaling == "mean_radius"
+
+    def replaces_lubrication_in_contact(self):
+        return self.spec.damping == "relaxation_time"
+
+    def dashpot_factors(self) -> tuple[float, float]:
+        """``(c_n, c_t)`` of the study's contact dashpot (damping = "relaxation_time"; LF_DEM
+        ContactDashpot.cpp:65-105, with the unscaled k_n, k_t): ``c_n = 4 k_n t_n`` for
+        ``t_n > 0``, else ``1/delta``; ``c_t = 6 k_t t_t`` for ``t_t > 0``, else ``ln(1/delta)``,
+        with delta the scene's lubrication regularization (without lubrication: 0)."""
+        sp = self.spec
+        delta = self._lub_delta
+        cn = 4.0 * self.kn * sp.relaxation_time if sp.relaxation_time > 0 else (
+            1.0 / delta if delta is not None else 0.0)
+        ct = 6.0 * self.kt * sp.relaxation_time_tan if sp.relaxation_time_tan > 0 else (
+            math.log(1.0 / delta) if delta is not None else 0.0)
+        return cn, ct
 
     def cutoff(self, radius):
         return 2.0 * float(radius.max())
 
     def attach(self, sim):
         super().attach(sim)
+        deltas = [d for i in sim.interactions if i is not self and (d := i.gap_regularization()) is not None]
+        self._lub_delta = deltas[0] if deltas else None
         ex = sim.state.extra
         key = f"{self.name}.k"
         if key not in ex:
@@ -137,15 +212,18 @@ class NormalContact(Interaction):
     def resistance(self, ctx, diag, blocks, F, T):
         if blocks is None or not self.has_pair_resistance():
             return
+        if self.spec.damping == "relaxation_time":
+            cn, ct = self.dashpot_factors()
+            K.jo_dashpot_blocks(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, cn, ct, ctx.L, blocks, F, T)
+            return
         gn, gt = self._gammas()
         K.contact_dashpot_blocks(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, gn, gt, ctx.L, blocks, F, T)
 
     def forces(self, ctx, F, T):
         P = ctx.pi.shape[0]
-        self._fn = np.zeros(P)
-        self._ft = np.zeros((P, 2))
+        fn, ft = np.zeros(P), np.zeros((P, 2))
         K.contact_springs(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, self.stretch(ctx), self.kn, self.kt,
-                          F, T, self._fn, self._ft)
+                          F, T, fn, ft, self.scaled)
 
     def advance(self, ctx, ctx_new, delta, dt):
         self._accept(ctx, ctx_new, self._advance_history(ctx, ctx_new, delta, dt))
@@ -207,7 +285,8 @@ class NormalContact(Interaction):
         dashpots) the relative motion is resisted far more and no bound is set."""
         if self.sim.uses_pair_resistance:
             return 0.0
-        return K.spring_rate(self.kn, self.kt if self.frictional else 0.0, float(ctx.radius.min()))
+        s = float(ctx.radius.max()) if self.scaled else 1.0  # the largest abar
+        return K.spring_rate(s * self.kn, s * self.kt if self.frictional else 0.0, float(ctx.radius.min()))
 
     def _advance_history(self, ctx, ctx_new, delta, dt):
         return np.zeros((ctx_new.pi.shape[0], 2))
@@ -229,15 +308,37 @@ class NormalContact(Interaction):
 
     # outputs -------------------------------------------------------------------------------
     def pair_forces(self, ctx, delta):
-        gn, gt = self._gammas()
-        f, _ = K.contact_pair_forces(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, self.stretch(ctx),
-                                     self.kn, self.kt, gn, gt, ctx.L, delta)
-        return f
+        return self.pair_forces_and_torques(ctx, delta)[0]
+
+    def pair_forces_and_torques(self, ctx, delta):
+        """Per pair the contact force on i from j (P, 2) and the torques (T_i, T_j) (P, 2):
+        springs plus dashpots (the study's contact dashpot with damping = "relaxation_time")."""
+        study = self.spec.damping == "relaxation_time"
+        gn, gt = (0.0, 0.0) if study else self._gammas()
+        f, t = K.contact_pair_forces(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, self.stretch(ctx),
+                                     self.kn, self.kt, gn, gt, ctx.L, delta, self.scaled)
+        if study:
+            cn, ct = self.dashpot_factors()
+            fd, td = K.jo_dashpot_pair_forces(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, cn, ct, ctx.L, delta)
+            f, t = f + fd, t + td
+        return f, t
 
     def energy(self, ctx) -> float:
-        return float(K.contact_energy(ctx.pi, ctx.pj, ctx.dist, ctx.radius, self.stretch(ctx), self.kn, self.kt))
+        return float(K.contact_energy(ctx.pi, ctx.pj, ctx.dist, ctx.radius, self.stretch(ctx), self.kn, self.kt,
+                                      self.scaled))
 
     def dissipation(self, ctx, delta) -> float:
+        """Power dissipated by the contact dashpots. For damping = "relaxation_time" it is minus
+        the lab-frame power of the dashpot's forces and torques, ``sum_p F_ij . (U_j - U_i) -
+        T_i Omega_i - T_j Omega_j`` (the model's affine term is not ``-R . V_inf`` for unequal
+        radii, so the quadratic form alone would not close the power balance)."""
+        if self.spec.damping == "relaxation_time":
+            cn, ct = self.dashpot_factors()
+            f, t = K.jo_dashpot_pair_forces(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, cn, ct, ctx.L, delta)
+            d = delta.reshape(-1, 3)
+            du = d[ctx.pj, :2] - d[ctx.pi, :2] + ctx.rij @ ctx.L.T
+            om = ctx.omega_inf
+            return float(np.sum(f * du) - np.sum(t[:, 0] * (d[ctx.pi, 2] + om) + t[:, 1] * (d[ctx.pj, 2] + om)))
         gn, gt = self._gammas()
         return float(K.dissipation(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, gn, gt, ctx.L, delta))
 
@@ -258,7 +359,7 @@ class NormalContact(Interaction):
         P = ctx.pi.shape[0]
         fn, ft = np.zeros(P), np.zeros((P, 2))
         K.contact_springs(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, self.stretch(ctx), self.kn, self.kt,
-                          np.zeros((ctx.n, 2)), np.zeros(ctx.n), fn, ft)
+                          np.zeros((ctx.n, 2)), np.zeros(ctx.n), fn, ft, self.scaled)
         h = ctx.dist - ctx.radius[ctx.pi] - ctx.radius[ctx.pj]
         m = h < 0
         return ctx.pi[m], ctx.pj[m], -fn[m], np.hypot(ft[m, 0], ft[m, 1])

@@ -50,7 +50,10 @@ class Lubrication(Interaction):
     R_L is a symmetric positive semi-definite 6x6 pair block (squeeze X^A ~ 1/(xi+delta);
     shear, pump, spin Y^A, Y^B, Y^C ~ ln(1/(xi+delta))), R'_L : E_inf the force and torque
     that the imposed strain exerts through the gap (X^G, Y^G, Y^H). It acts for xi < xi_max
-    and is held at its contact value for xi <= 0. With it the solve is a sparse SPD system.
+    and is held at its contact value for xi <= 0, unless a contact law of the scene has
+    ``damping = "relaxation_time"`` (the study's contact model, docs/contact_models.md): then
+    overlapping pairs get that law's dashpot instead and lubrication skips them. With it the
+    solve is a sparse SPD system.
 
     Example
     -------
@@ -63,12 +66,21 @@ class Lubrication(Interaction):
     pair_resistance = True
     pairwise = True
 
+    skip_contact = False  # set at attach: a contact law supplies the in-contact dashpot
+
     def cutoff(self, radius):
         return float(radius.max()) * (2.0 + self.spec.xi_max)
 
+    def attach(self, sim):
+        super().attach(sim)
+        self.skip_contact = any(i.replaces_lubrication_in_contact() for i in sim.interactions if i is not self)
+
+    def gap_regularization(self):
+        return self.spec.delta
+
     def resistance(self, ctx, diag, blocks, F, T):
         self._active = K.lubrication_blocks(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, self.spec.delta,
-                                            self.spec.xi_max, ctx.L, blocks, F, T)
+                                            self.spec.xi_max, ctx.L, blocks, F, T, self.skip_contact)
 
     def pair_forces(self, ctx, delta):
         if self.spec.stress == "stresslet":
@@ -79,14 +91,14 @@ class Lubrication(Interaction):
         P = ctx.pi.shape[0]
         f, t = np.zeros((P, 2)), np.zeros((P, 2))
         K.lubrication_pair_forces(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, self.spec.delta, self.spec.xi_max,
-                                  ctx.L, delta, f, t)
+                                  ctx.L, delta, f, t, self.skip_contact)
         return f, t
 
     def stresslets(self, ctx, delta) -> np.ndarray:
         """Per-pair in-plane stresslet S (P,2,2) in LF_DEM's form."""
         s = np.zeros((ctx.pi.shape[0], 2, 2))
         K.lubrication_stresslets(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, self.spec.delta, self.spec.xi_max,
-                                 ctx.L, delta, s)
+                                 ctx.L, delta, s, self.skip_contact)
         return s
 
     def stress_sum(self, ctx, delta) -> np.ndarray | None:
@@ -97,7 +109,7 @@ class Lubrication(Interaction):
 
     def dissipation(self, ctx, delta) -> float:
         return float(K.lubrication_dissipation(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, self.spec.delta,
-                                               self.spec.xi_max, ctx.L, delta))
+                                               self.spec.xi_max, ctx.L, delta, self.skip_contact))
 
     def log(self, ctx):
         if ctx.pi.size == 0:

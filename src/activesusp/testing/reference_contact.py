@@ -73,12 +73,19 @@ def _scatter(pi, pj, law, N):
     return F, T
 
 
-def contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt):
-    """Return ``(F (N,2), T (N,), fn (P,) = k_n h, ft (P,2) = k_t xi)``, zero for h >= 0."""
+def _abar(pi, pj, radius, scaled):
+    """The spring scale of each pair: (a_i + a_j)/2 with ``scaled`` (LF_DEM), else 1."""
+    return 0.5 * (radius[pi] + radius[pj]) if scaled else np.ones(pi.shape[0])
+
+
+def contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, scaled=False):
+    """Return ``(F (N,2), T (N,), fn (P,) = k_n h, ft (P,2) = k_t xi)``, zero for h >= 0
+    (``scaled``: k_n abar h and k_t abar xi)."""
     ai, aj, n, h = _geometry(pi, pj, rij, dist, radius)
     on = h < 0
-    fn = np.where(on, kn * h, 0.0)
-    ft = np.where(on[:, None], kt * stretch, 0.0)
+    ab = _abar(pi, pj, radius, scaled)
+    fn = np.where(on, kn * ab * h, 0.0)
+    ft = np.where(on[:, None], kt * ab[:, None] * stretch, 0.0)
     f = fn[:, None] * n + ft
     tq = _cross_vec_vec(n, ft)
     law = np.concatenate([f, (ai * tq)[:, None], -f, (aj * tq)[:, None]], axis=1)
@@ -149,11 +156,12 @@ def heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi0, x
     return new
 
 
-def contact_energy(pi, pj, dist, radius, stretch, kn, kt):
-    """``sum_{h<0} k_n h^2 / 2 + k_t |xi|^2 / 2``."""
+def contact_energy(pi, pj, dist, radius, stretch, kn, kt, scaled=False):
+    """``sum_{h<0} k_n h^2 / 2 + k_t |xi|^2 / 2`` (``scaled``: k abar)."""
     h = dist - radius[pi] - radius[pj]
     on = h < 0
-    return float(np.sum(0.5 * kn * h[on] ** 2) + np.sum(0.5 * kt * stretch[on] ** 2))
+    ab = _abar(pi, pj, radius, scaled)[on]
+    return float(np.sum(0.5 * kn * ab * h[on] ** 2) + np.sum(0.5 * kt * ab[:, None] * stretch[on] ** 2))
 
 
 def contact_stats(pi, pj, dist, radius, stretch):
@@ -176,9 +184,9 @@ def dissipation(pi, pj, rij, dist, radius, gamma_n, gamma_t, L, delta):
     return float(np.sum(w[on]))
 
 
-def contact_pair_forces(pi, pj, rij, dist, radius, stretch, kn, kt, gamma_n, gamma_t, L, delta):
+def contact_pair_forces(pi, pj, rij, dist, radius, stretch, kn, kt, gamma_n, gamma_t, L, delta, scaled=False):
     """Return ``(F_ij (P, 2), (T_i, T_j) (P, 2))``, springs + dashpots."""
-    _, _, fn, ft = contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt)
+    _, _, fn, ft = contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, scaled)
     ai, aj, n, h = _geometry(pi, pj, rij, dist, radius)
     dash = dashpot_pair_law(pi, pj, rij, dist, radius, gamma_n, gamma_t, L, delta)
     f = fn[:, None] * n + ft + dash[:, 0:2]
@@ -198,3 +206,83 @@ def align_stretch(keys, hist, pi, pj, n):
     """The stored stretch of each pair by its key pi * n + pj (a dict lookup), else 0."""
     table = {int(k): hist[m] for m, k in enumerate(keys)}
     return np.array([table.get(int(a) * n + int(b), np.zeros(2)) for a, b in zip(pi, pj)]).reshape(-1, 2)
+
+
+# --- the study's contact dashpot (LF_DEM ContactDashpot; tests/data/reference_lfdem/README.md) ---
+
+def _g1(lam):
+    return 2.0 * lam ** 2 / (1.0 + lam) ** 3
+
+
+def _g2a(lam):
+    return (4.0 / 15.0) * lam * (2.0 + lam + 2.0 * lam ** 2) / (1.0 + lam) ** 3
+
+
+def _g2b(lam):
+    return -(1.0 / 5.0) * lam * (4.0 + lam) / (1.0 + lam) ** 2
+
+
+def jo_dashpot_law(pi, pj, rij, dist, radius, cn, ct, L, delta):
+    """The study's contact dashpot ``(F_i, T_i, F_j, T_j)`` per pair (P, 6), zero where h >= 0,
+    written from the reference's coefficients (lambda = a_j / a_i, s = a_i + a_j, pi eta0 = 1/6):
+
+        X^A_11 = a_i g1 c_n,  Y^A_11 = a_i g2A c_t,
+        Y^B_11 = (2/3) a_i^2 g2B(lambda) c_t,  Y^B_21 = (s^2/6) (4 lambda^2/(1+lambda)^2) g2B(1/lambda) c_t,
+        C_11 = (4/3) a_i^3 Y^C_11(lambda) c_t,  C_22 = (4/3) a_j^3 Y^C_11(1/lambda) c_t,
+        C_12 = (s^3/6) Y^C_12(lambda) c_t,  Y^C_11 = 2 lambda/(5 (1+lambda)), Y^C_12 = 4 lambda^2/(5 (1+lambda)^4)
+
+    on the lab-frame velocities: the velocity part resists the disturbance ``u = Delta_j -
+    Delta_i`` and the spins, ``F_i = X^A n n . u + Y^A (I - n n) u + (Y^B_11 w_i + Y^B_21 w_j) t``,
+    ``T_i = -Y^B_11 t . u - C_11 w_i - C_12 w_j``, ``T_j = -Y^B_21 t . u - C_12 w_i - C_22 w_j``,
+    plus the affine part at the actual separation ``F_i^E = X^A (n . L r) n + Y^A (I - n n) L r +
+    (Y^B_11 + Y^B_21) Omega_inf t``, ``T_i^E = a_i n x F_i^E``, ``T_j^E = a_j n x F_i^E``."""
+    ai, aj, n, h = _geometry(pi, pj, rij, dist, radius)
+    lam = aj / ai
+    s = ai + aj
+    t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+    xa = ai * _g1(lam) * cn
+    ya = ai * _g2a(lam) * ct
+    yb11 = (2.0 / 3.0) * ai ** 2 * _g2b(lam) * ct
+    yb21 = (s ** 2 / 6.0) * (4.0 * lam ** 2 / (1.0 + lam) ** 2) * _g2b(1.0 / lam) * ct
+    c11 = (4.0 / 3.0) * ai ** 3 * (2.0 * lam / (5.0 * (1.0 + lam))) * ct
+    c22 = (4.0 / 3.0) * aj ** 3 * (2.0 / lam / (5.0 * (1.0 + 1.0 / lam))) * ct
+    c12 = (s ** 3 / 6.0) * (4.0 * lam ** 2 / (5.0 * (1.0 + lam) ** 4)) * ct
+    D = np.asarray(delta).reshape(-1, 3)
+    u = D[pj, :2] - D[pi, :2]
+    wi, wj = D[pi, 2], D[pj, 2]
+    nn = n[:, :, None] * n[:, None, :]
+    proj = np.eye(2)[None] - nn
+    lr = rij @ L.T
+    omega_inf = 0.5 * (L[1, 0] - L[0, 1])
+
+    def resist(v):
+        return xa[:, None] * np.einsum("pab,pb->pa", nn, v) + ya[:, None] * np.einsum("pab,pb->pa", proj, v)
+
+    f = resist(u) + (yb11 * wi + yb21 * wj)[:, None] * t
+    ti = -yb11 * np.sum(t * u, axis=1) - c11 * wi - c12 * wj
+    tj = -yb21 * np.sum(t * u, axis=1) - c12 * wi - c22 * wj
+    fe = resist(lr) + ((yb11 + yb21) * omega_inf)[:, None] * t
+    tei = ai * _cross_vec_vec(n, fe)
+    tej = aj * _cross_vec_vec(n, fe)
+    out = np.concatenate([f + fe, (ti + tei)[:, None], -(f + fe), (tj + tej)[:, None]], axis=1)
+    out[h >= 0] = 0.0
+    return out
+
+
+def jo_dashpot_blocks(pi, pj, rij, dist, radius, cn, ct, L):
+    """Return ``(blocks (P,6,6), F (N,2), T (N,))`` of :func:`jo_dashpot_law`: the Jacobian
+    ``-d law / d V`` column by column and the affine part ``law(Delta = 0)``."""
+    N = radius.shape[0]
+    P = pi.shape[0]
+    zero = np.zeros(3 * N)
+    rhs = jo_dashpot_law(pi, pj, rij, dist, radius, cn, ct, L, zero)
+    blocks = np.zeros((P, 6, 6))
+    for p in range(P):
+        for col in range(6):
+            delta = zero.copy()
+            k = pi[p] if col < 3 else pj[p]
+            delta[3 * k + col % 3] = 1.0
+            law = jo_dashpot_law(pi[p:p + 1], pj[p:p + 1], rij[p:p + 1], dist[p:p + 1], radius, cn, ct, L, delta)[0]
+            blocks[p, :, col] = -(law - rhs[p])
+    F, T = _scatter(pi, pj, rhs, N)
+    return blocks, F, T
