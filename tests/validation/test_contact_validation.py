@@ -534,3 +534,49 @@ def test_auto_stiffness_keeps_overlap_under_two_percent(seed):
     Dense sheared contact-only scene (N = 200, phi = 0.6, T~_A = 20, stiffness = "auto"): after a
     transient of strain 2 every step's max_overlap (from interaction.log) stays below 0.02."""
     assert _auto_stiffness_max_overlap(200, 2.0, 3.0, seed) < 0.02
+
+
+def _study_pair(h0, integrator):
+    from activesusp.interactions import Lubrication
+
+    kn, t_n, F = 1e4, 1e-3, 20.0
+    st = two_spheres((1.0, 1.0), 2.0 + h0, 0.4)
+    nc = NormalContact(kn=kn, stiffness="fixed", damping="relaxation_time", relaxation_time=t_n,
+                       stiffness_scaling="mean_radius")
+    sim = Simulation(st, Quiescent(), [StokesDrag(), Lubrication(), nc, ExternalLoad(pair_load(fn_mag=F))],
+                     integrator=integrator)
+    return sim, nc, kn, t_n, F
+
+
+def test_study_dashpot_relaxes_an_overlap_at_its_rate():
+    r"""Two unit spheres pressed together by F along their line of centres, with the study's
+    normal dashpot (X^A_11 = k_n t_n for equal spheres; lubrication off in contact) and the drags
+    in series: dh/dt = -2 (k_n h + F) / (1 + 2 k_n t_n), an exponential approach to h = -F/k_n at
+    lambda = k_n / (k_n t_n + 1/2) (~ 1/t_n), which is ``NormalContact.dashpot_rate``."""
+    sim, nc, kn, t_n, F = _study_pair(-2.0 * 20.0 / 1e4, IntegratorSpec(integrator="euler", dt=1e-6))
+    lam = kn / (kn * t_n + 0.5)
+    assert nc.dashpot_rate(sim.state.radius) == pytest.approx(lam, rel=1e-14)
+    h0 = -2.0 * F / kn
+    for k in range(1, 1001):
+        sim.step()
+        if k % 250 == 0:
+            _, d, _, _ = frame(sim.context(refresh_pairs=False))
+            exact = -F / kn + (h0 + F / kn) * math.exp(-lam * sim.state.time)
+            # Euler's per-step decay error is (lambda dt)^2 / 2: 1e-3 relative at t = 1e-3
+            assert d - 2.0 - exact == pytest.approx(0.0, abs=2e-3 * abs(h0 + F / kn))
+
+
+@pytest.mark.parametrize("integrator", ["pc", "euler"])
+def test_study_dashpot_step_bound_keeps_the_adaptive_step_stable(integrator):
+    """The same pair with the adaptive step: as the overlap settles the displacement bound alone
+    would let dt grow to dt_max = 0.05, where lambda dt ~ 50 and the explicit step diverges. The
+    step keeps lambda dt <= 1.5 and the pair reaches h = -F/k_n exactly."""
+    sim, nc, kn, t_n, F = _study_pair(-1e-3, IntegratorSpec(integrator=integrator))
+    lam = nc.dashpot_rate(sim.state.radius)
+    t_prev = 0.0
+    for _ in range(400):
+        sim.step()
+        assert sim.state.time - t_prev <= 1.5 / lam * (1 + 1e-12)
+        t_prev = sim.state.time
+    _, d, _, _ = frame(sim.context(refresh_pairs=False))
+    assert d - 2.0 == pytest.approx(-F / kn, rel=1e-9)

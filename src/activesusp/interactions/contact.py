@@ -282,11 +282,30 @@ class NormalContact(Interaction):
         a and 4/3 a^3): at most :func:`activesusp._kernels.contact.spring_rate`. An explicit
         step beyond ~2 / rate makes the stretch oscillate and grow, and the automatic k_t
         chases it (seen at T~_A = 140, phi = 0.3). With pair resistance (lubrication,
-        dashpots) the relative motion is resisted far more and no bound is set."""
+        dashpots) the relative motion is resisted far more and no bound is set, except for the
+        study's dashpot with ``relaxation_time`` t_n > 0 (:meth:`dashpot_rate`), which by design
+        lets an overlap relax in ~t_n."""
+        if self.spec.damping == "relaxation_time" and self.spec.relaxation_time > 0:
+            return self.dashpot_rate(ctx.radius)
         if self.sim.uses_pair_resistance:
             return 0.0
         s = float(ctx.radius.max()) if self.scaled else 1.0  # the largest abar
         return K.spring_rate(s * self.kn, s * self.kt if self.frictional else 0.0, float(ctx.radius.min()))
+
+    def dashpot_rate(self, radius) -> float:
+        """The relaxation rate of an overlap under the study's normal dashpot: the pair's
+        normal spring ``k`` (``k_n``, or ``k_n abar`` when scaled) against the dashpot
+        ``X^A_11 = 4 k_n t_n 2 a^2 b^2 / s^3`` in parallel with the two drags in series
+        (``a b / s``), ``k / (X^A_11 + a b / s)`` (< ~1/t_n; = k_n / (k_n t_n + 1/2) for unit
+        spheres), the largest over the smallest and largest radii."""
+        a0, a1 = float(radius.min()), float(radius.max())
+        t_n = self.spec.relaxation_time
+        rate = 0.0
+        for a, b in ((a0, a0), (a0, a1), (a1, a1)):
+            s = a + b
+            k = self.kn * (0.5 * s if self.scaled else 1.0)
+            rate = max(rate, k / (8.0 * self.kn * t_n * a * a * b * b / s ** 3 + a * b / s))
+        return rate
 
     def _advance_history(self, ctx, ctx_new, delta, dt):
         return np.zeros((ctx_new.pi.shape[0], 2))
