@@ -136,3 +136,49 @@ def test_long_wave_peak_sees_bands_in_any_cell_and_not_in_random_states():
         assert s > 100.0
         normal = R @ np.array([0.0, 1.0])
         assert abs(abs(k @ normal) / np.hypot(*k) - 1.0) < 1e-9  # k normal to the bands
+
+
+def _series(strain, s_y, striped):
+    n = len(strain)
+    z = np.zeros(n)
+    return {"strain": np.asarray(strain, float), "s_y": np.asarray(s_y, float),
+            "striped": np.asarray(striped, float), "count": z, "width": z, "gap": z, "phi_in": z,
+            "s_x": z + 1.0, "contrast": z, "n_clusters": z}
+
+
+def test_stripe_onset_recovers_an_exact_exponential_growth():
+    from activesusp.analysis.stripes import stripe_onset
+
+    g = np.arange(0.0, 60.0, 0.5)
+    sigma = 0.12
+    s_y = np.where(g < 10.0, 1.0, np.exp(sigma * (g - 10.0)))  # noise level 1, then e^{sigma (g - 10)}
+    out = stripe_onset(_series(g, s_y, s_y >= 10.0))
+    assert out["growth_rate"] == pytest.approx(sigma, rel=1e-3)  # the one noise frame at the start of the window
+    assert out["growth_window"][1] == pytest.approx(g[np.argmax(s_y >= 10.0)])
+    onset = g[np.argmax(s_y >= 10.0)]
+    assert out["onset_reached"] and out["onset"] == onset == out["first_striped"]
+    # a pure exponential from the first frame: the fit is exact
+    s2 = 0.5 * np.exp(sigma * g)
+    assert stripe_onset(_series(g, s2, s2 >= 10))["growth_rate"] == pytest.approx(sigma, rel=1e-12)
+
+
+def test_stripe_onset_needs_the_verdict_to_persist():
+    from activesusp.analysis.stripes import stripe_onset
+
+    g = np.arange(0.0, 20.0, 0.5)
+    striped = (g >= 5.0) & (g != 6.0)  # flickers out once at 6, then holds
+    out = stripe_onset(_series(g, np.ones_like(g), striped), persist=2.0)
+    assert out["first_striped"] == 5.0
+    assert out["onset"] == 6.5
+    # never long enough before the end of the run: not reached, with the lower bound
+    out = stripe_onset(_series(g, np.ones_like(g), g >= 18.5), persist=2.0)
+    assert not out["onset_reached"] and np.isnan(out["onset"]) and out["onset_lower_bound"] == 19.5
+    assert np.isnan(out["growth_rate"])  # S never reached the threshold
+
+
+def test_over_seeds_is_the_mean_and_its_standard_error():
+    from activesusp.analysis.stripes import over_seeds
+
+    m, e, n = over_seeds([1.0, 3.0, float("nan")])
+    assert (m, n) == (2.0, 2) and e == pytest.approx(np.std([1.0, 3.0], ddof=1) / np.sqrt(2))
+    assert np.isnan(over_seeds([4.0])[1]) and over_seeds([])[2] == 0

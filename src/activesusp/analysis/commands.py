@@ -39,19 +39,24 @@ def microstructure(frames, start: float | None = None) -> dict:
     from .frames import block_average
     from .order import Hexatic
     from .profiles import edge_interior_spin
-    from .stripes import Stripes, steady_stripes, stripe_series
+    from .stripes import Stripes, steady_stripes, stripe_onset, stripe_series
 
     if not frames:
         raise ValueError("the trajectory holds no frames")
     if start is None:
         start = 0.5 * frames[-1].strain
     window = [f for f in frames if f.strain >= start - 1e-9]
-    st = steady_stripes(stripe_series(frames), start)
+    series = stripe_series(frames)
+    st = steady_stripes(series, start)
+    onset = stripe_onset(series)
     stripes = {"striped": st["striped"], "count": st["count"], "count_err": st["count_err"],
                "width": st["width"], "width_err": st["width_err"], "gap": st["gap"],
                "gap_err": st["gap_err"], "phi_in": st["phi_in"], "phi_in_err": st["phi_in_err"],
                "striped_fraction": st["striped_fraction"], "s_y": st["s_y"], "s_y_err": st["s_y_err"],
-               "contrast": st["contrast"], "contrast_err": st["contrast_err"]}
+               "contrast": st["contrast"], "contrast_err": st["contrast_err"],
+               "onset": onset["onset"], "onset_reached": onset["onset_reached"],
+               "first_striped": onset["first_striped"], "growth_rate": onset["growth_rate"],
+               "growth_rate_err": onset["growth_rate_err"], "growth_window": list(onset["growth_window"])}
     z = [Contacts().compute(f).Z for f in window]
     hx, hx_in = Hexatic(), []
     psi = []
@@ -96,6 +101,8 @@ def _table(results: dict) -> str:
             ("stripes N_s", fmt(st["count"], st["count_err"])), ("width L_s/a", fmt(st["width"], st["width_err"])),
             ("gap L_g/a", fmt(st["gap"], st["gap_err"])), ("phi_in", fmt(st["phi_in"], st["phi_in_err"])),
             ("S(k*_y)", fmt(st["s_y"], st["s_y_err"])), ("contrast", fmt(st["contrast"], st["contrast_err"])),
+            ("onset strain", fmt(st["onset"]) if st["onset_reached"] else "not reached"),
+            ("growth rate of S(k*_y)", fmt(st["growth_rate"], st["growth_rate_err"])),
             ("Z", fmt(results["Z"], results["Z_err"])), ("psi6", fmt(mi["psi6"], mi["psi6_err"])),
             ("psi6 local in stripes", fmt(mi["psi6_local_in_stripes"], mi["psi6_local_in_stripes_err"])),
             ("spin edge", fmt(mi["spin_edge"], mi["spin_edge_err"])),

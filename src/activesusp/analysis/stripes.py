@@ -306,3 +306,63 @@ def steady_stripes(series: dict, start: float | None = None, n_blocks: int = 5) 
         m, e = block_average(series[key][sel], n_blocks)
         out[key], out[f"{key}_err"] = m, e
     return out
+
+
+def stripe_onset(series: dict, persist: float = 2.0, s_low: float = 2.0, s_high: float | None = None,
+                 s_threshold: float = 10.0) -> dict:
+    r"""When the bands appear and how fast they grow, from a :func:`stripe_series`.
+
+    ``onset``: the first strain at which the striped verdict holds and keeps holding for the
+    next ``persist`` units of strain (every frame in ``[onset, onset + persist]`` striped; a
+    frame that flickers out of the verdict resets it); NaN if it never does (``onset_reached``
+    False) -- then ``onset_lower_bound`` is the last strain of the run. ``first_striped``: the
+    first striped frame at all.
+
+    ``growth_rate``: the exponential growth rate sigma of the band signal,
+    ``S(k*_y) ~ exp(sigma gamma)``, from a least-squares fit of ln S_y against strain over the
+    growth window: from the last frame with ``S_y <= s_low`` (the noise of a homogeneous state,
+    S ~ 1) before the signal first reaches ``s_high`` (default the verdict's ``s_threshold``),
+    to that frame. ``growth_rate_err`` is the fit's standard error (residual scatter; the frames
+    are correlated, so it is a lower bound: compare seeds for the real spread,
+    :func:`over_seeds`). ``growth_window`` (start, end) and ``growth_frames``; NaN with fewer
+    than 3 frames in the window.
+    """
+    strain = np.asarray(series["strain"], float)
+    striped = np.asarray(series["striped"]) > 0.5
+    s_y = np.asarray(series["s_y"], float)
+    s_high = s_threshold if s_high is None else float(s_high)
+    out = {"persist": float(persist), "onset": math.nan, "onset_reached": False,
+           "onset_lower_bound": float(strain[-1]) if strain.size else math.nan,
+           "first_striped": float(strain[striped][0]) if striped.any() else math.nan}
+    for k in np.flatnonzero(striped):
+        later = (strain >= strain[k]) & (strain <= strain[k] + persist + 1e-9)
+        if strain[-1] >= strain[k] + persist - 1e-9 and striped[later].all():
+            out["onset"], out["onset_reached"] = float(strain[k]), True
+            break
+    out.update(growth_rate=math.nan, growth_rate_err=math.nan, growth_window=(math.nan, math.nan),
+               growth_frames=0)
+    hi = np.flatnonzero(s_y >= s_high)
+    if hi.size:
+        end = int(hi[0])
+        lows = np.flatnonzero(s_y[:end + 1] <= s_low)
+        begin = int(lows[-1]) if lows.size else 0
+        g, ls = strain[begin:end + 1], np.log(np.maximum(s_y[begin:end + 1], 1e-300))
+        out["growth_window"], out["growth_frames"] = (float(g[0]), float(g[-1])), int(g.size)
+        if g.size >= 3:
+            A = np.stack([np.ones_like(g), g], axis=1)
+            coef, *_ = np.linalg.lstsq(A, ls, rcond=None)
+            resid = ls - A @ coef
+            var = float(resid @ resid) / (g.size - 2)
+            cov = var * np.linalg.inv(A.T @ A)
+            out["growth_rate"], out["growth_rate_err"] = float(coef[1]), float(math.sqrt(cov[1, 1]))
+    return out
+
+
+def over_seeds(values) -> tuple[float, float, int]:
+    """Mean, standard error of the mean (std with ddof 1 over sqrt(n); NaN for n < 2) and n of
+    one measure over independent runs (seeds), ignoring NaN entries."""
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
+    if v.size == 0:
+        return math.nan, math.nan, 0
+    err = float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else math.nan
+    return float(v.mean()), err, int(v.size)
