@@ -54,7 +54,9 @@ class SystemSpec:
     n : number of particles; phi : area fraction sum(pi a^2)/A; radii/fractions: discrete
     size distribution by number (radii in units of the reference radius a = 1); seed: random
     seed of the initial configuration; aspect: Lx/Ly; initial: a run directory whose final
-    checkpoint is the initial state (then n, phi, radii are taken from it).
+    checkpoint is the initial state (then n, phi, radii are taken from it); packing: how the
+    random state is made, "relax" (default), "rsa" (random sequential addition) or "compress"
+    (from a dilute state; :meth:`State.random`).
     """
 
     n: int = attrs.field(default=500, validator=_pos_int)
@@ -64,6 +66,7 @@ class SystemSpec:
     seed: int = 0
     aspect: float = attrs.field(default=1.0, validator=_pos)
     initial: str = ""
+    packing: str = attrs.field(default="relax", validator=attrs.validators.in_(("relax", "rsa", "compress")))
 
     def __attrs_post_init__(self):
         from .state import PHI_RCP_2D
@@ -216,7 +219,8 @@ class Scene:
             from .runner import load_final_state
 
             return load_final_state(s.initial)
-        return State.random(s.n, s.phi, radii=s.radii, fractions=s.fractions or None, seed=s.seed, aspect=s.aspect)
+        return State.random(s.n, s.phi, radii=s.radii, fractions=s.fractions or None, seed=s.seed, aspect=s.aspect,
+                            packing=s.packing)
 
     def build_simulation(self, observers=(), state=None):
         from .simulation import Simulation

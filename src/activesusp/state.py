@@ -109,15 +109,27 @@ class State:
         seed: int = 0,
         aspect: float = 1.0,
         min_gap: float = 1e-4,
+        packing: str = "relax",
     ) -> "State":
         """Random non-overlapping disks at area fraction ``phi`` (deterministic by seed).
 
         ``radii``/``fractions`` give a discrete size distribution by number, e.g. the
         50:50 bidisperse 1 : 1.4 mixture is ``radii=(1.0, 1.4), fractions=(0.5, 0.5)``.
-        Disks are placed uniformly at random at the target density and their overlaps are
-        removed by overdamped relaxation of a harmonic overlap energy with radii inflated by
-        ``1 + min_gap/2``, so every surface gap ends >= ``min_gap`` (relative to the radius).
+        Every surface gap ends >= ``min_gap`` (relative to the radius). ``packing`` picks how
+        the disks are placed (three different random states, for the convergence study of the
+        initial condition, docs/convergence.md):
+
+        - ``"relax"`` (default): uniformly at random at the target density, then the overlaps
+          removed by overdamped relaxation of a harmonic overlap energy with radii inflated by
+          ``1 + min_gap/2`` (disks pushed apart end at near contact: an excess of close pairs);
+        - ``"rsa"``: random sequential addition (largest disks first; no disk ever moves;
+          ``_kernels.packing``); possible only below its jamming limit, 0.547 for equal disks
+          (Hinrichsen, Feder & Jossang 1986), and slow close to it;
+        - ``"compress"``: ``"relax"`` at a dilute phi/5, then compressed affinely in steps of
+          0.01 in phi, the overlaps relaxed after each (a slow compression from a dilute gas).
         """
+        if packing not in PACKINGS:
+            raise ConfigurationError(f"system.packing={packing!r} is not one of {', '.join(PACKINGS)}")
         n = int(n)
         if n < 1:
             raise ConfigurationError(f"system.n={n} must be a positive integer")
@@ -148,9 +160,65 @@ class State:
                 "across it; use more particles"
             )
         rng = np.random.default_rng(seed)
-        pos = rng.random((n, 2)) * [box.lx, box.ly]
-        pos = _relax_overlaps(pos, radius * (1 + 0.5 * min_gap), box.lx, box.ly, phi)
+        if packing == "rsa":
+            pos = _rsa(rng, radius, box.lx, box.ly, phi, min_gap)
+        elif packing == "compress":
+            pos = _compress(rng, radius, box.lx, box.ly, phi, min_gap)
+        else:
+            pos = rng.random((n, 2)) * [box.lx, box.ly]
+            pos = _relax_overlaps(pos, radius * (1 + 0.5 * min_gap), box.lx, box.ly, phi)
         return cls(pos=pos, radius=radius, box=box, typeid=typeid)
+
+
+#: the initial packings of :meth:`State.random`
+PACKINGS = ("relax", "rsa", "compress")
+#: RSA gives up after this many candidates per disk (the coverage then is within ~1e-3 of its
+#: jamming limit)
+RSA_ATTEMPTS_PER_DISK = 200_000
+
+
+def _rsa(rng, radius, lx, ly, phi, min_gap):
+    """Random sequential addition (``_kernels.packing.rsa_fill``), largest disks first."""
+    from ._kernels.packing import rsa_fill
+
+    n = radius.shape[0]
+    order = np.argsort(-radius, kind="stable")
+    r = radius[order]
+    width = 2.0 * r.max() * (1.0 + 0.5 * min_gap)
+    ncx, ncy = max(1, int(lx // width)), max(1, int(ly // width))
+    head = np.full(ncx * ncy, -1, dtype=np.int64)
+    nxt = np.full(n, -1, dtype=np.int64)
+    pos = np.zeros((n, 2))
+    placed, tried = 0, 0
+    batch = max(4 * n, 10_000)
+    while placed < n:
+        if tried > RSA_ATTEMPTS_PER_DISK * n:
+            raise ConfigurationError(
+                f"system.phi={phi}: random sequential addition placed only {placed} of {n} disks "
+                f"(phi {phi * placed / n:.4f}) after {tried} attempts; RSA jams near 0.547 for equal disks: "
+                "choose a lower phi or system.packing = 'relax'")
+        cand = rng.random((batch, 2)) * [lx, ly]
+        placed, used = rsa_fill(cand, r, pos, placed, lx, ly, ncx, ncy, head, nxt, min_gap)
+        tried += used
+    out = np.empty_like(pos)
+    out[order] = pos
+    return out
+
+
+def _compress(rng, radius, lx, ly, phi, min_gap, dphi=0.01):
+    """A dilute relaxed state at phi / 5, compressed affinely to phi in steps of ``dphi``."""
+    a = radius * (1 + 0.5 * min_gap)
+    phi_k = phi / 5.0
+    s = math.sqrt(phi / phi_k)  # box scale of the dilute state
+    pos = rng.random((radius.shape[0], 2)) * [lx * s, ly * s]
+    pos = _relax_overlaps(pos, a, lx * s, ly * s, phi_k)
+    while phi_k < phi:
+        nxt = min(phi, phi_k + dphi)
+        s_new = math.sqrt(phi / nxt)
+        pos *= s_new / s
+        s, phi_k = s_new, nxt
+        pos = _relax_overlaps(pos, a, lx * s, ly * s, phi_k)
+    return pos
 
 
 def _relax_overlaps(pos, radius, lx, ly, phi, max_iter=20000):
