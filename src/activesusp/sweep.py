@@ -8,7 +8,10 @@ built from the values, e.g. ``torque=20_phi=0.5``), on any :class:`concurrent.fu
 (processes by default; pass a cluster's executor from Python: dask, mpi4py.futures, ...).
 Every point's scene is built and validated before any run starts, so a bad value fails at
 once; ``sweep.json`` lists the points and their status; with ``analyze`` each finished run
-is analyzed (``activesusp plot width|phase DIR`` then works over the sweep).
+is analyzed (``activesusp plot width|phase DIR`` then works over the sweep). A point that
+fails while it runs (any exception) is recorded as "failed" with its message and the
+others go on; the command then names each failed point on stderr and exits 3 (2: bad
+input, nothing run; 130: interrupted, KeyboardInterrupt stops the sweep).
 """
 
 from __future__ import annotations
@@ -59,29 +62,44 @@ def points(scene: Scene, grid: dict) -> list[tuple[str, Scene]]:
     return out
 
 
-def _run_one(args):
-    name, scene_text, directory, overwrite, analyze = args
-    from .runner import run_scene
+def _describe(e: BaseException) -> str:
+    """The message of a point's exception; prefixed by its type unless it is one of ours
+    (whose messages name the problem and the fix)."""
+    from .runner import RunFailed
     from .simulation import SimulationError
 
-    scene = Scene.from_toml(scene_text)
+    ours = (SceneError, SimulationError, ValueError, RunFailed)
+    msg = str(e) or type(e).__name__
+    return msg if isinstance(e, ours) else f"{type(e).__name__}: {msg}"
+
+
+def _run_one(args):
+    """One point: ``(name, status, error)``. Any exception of the point (a bad value, a
+    failed run, a bug in a plugin) is caught and returned as status "failed" with its
+    message, so the sweep goes on; KeyboardInterrupt and SIGTERM still stop it."""
+    name, scene_text, directory, overwrite, analyze = args
+    from .simulation import RunTerminated
+
     try:
-        sim = run_scene(scene, directory, overwrite=overwrite, quiet=True)
-    except SimulationError as e:
-        return name, "failed", str(e)
+        return _run_point(name, scene_text, directory, overwrite, analyze)
+    except RunTerminated:
+        raise
+    except Exception as e:
+        return name, "failed", _describe(e)
+
+
+def _run_point(name, scene_text, directory, overwrite, analyze):
+    from .runner import run_scene
+
+    scene = Scene.from_toml(scene_text)
+    sim = run_scene(scene, directory, overwrite=overwrite, quiet=True)
     if analyze:
-        from .analysis.commands import cmd_analyze
+        from .analysis.commands import analyze_run
 
-        class _A:  # the analyze command's arguments
-            pass
-
-        a = _A()
-        a.directory, a.json, a.start = str(directory), False, None
-        import contextlib
-        import io
-
-        with contextlib.redirect_stdout(io.StringIO()):
-            cmd_analyze(a)
+        try:
+            analyze_run(directory)
+        except Exception as e:
+            return name, "failed", f"the run {sim.status}, but analyze failed: {_describe(e)}"
     return name, sim.status, None
 
 
@@ -90,10 +108,16 @@ def sweep(scene: Scene, grid: dict, directory, executor: cf.Executor | None = No
     """Run every grid point into ``directory/<name>``; returns ``{name: status}``.
 
     ``executor``: any concurrent.futures.Executor (default: a process pool of ``workers``,
-    or in-process when ``workers == 1``)."""
+    or in-process when ``workers == 1``). A point that fails (any exception) is recorded
+    as status "failed" with its message ("error") and the other points go on;
+    KeyboardInterrupt stops the sweep."""
     from .runner import holds_run
 
+    if executor is None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise SceneError(f"--workers {workers}: must be a positive integer (1 runs the points one after another)")
     d = Path(directory)
+    if d.exists() and not d.is_dir():
+        raise SceneError(f"-o {d} is an existing file, not a directory; choose another -o for the sweep")
     pts = points(scene, grid)
     if not overwrite:
         taken = [n for n, _ in pts if (d / n).exists() and holds_run(d / n)]
@@ -106,8 +130,22 @@ def sweep(scene: Scene, grid: dict, directory, executor: cf.Executor | None = No
     else:
         own = executor is None
         ex = cf.ProcessPoolExecutor(max_workers=workers) if own else executor
+        from .simulation import RunTerminated
+
+        futures, results = [], []
         try:
-            results = list(ex.map(_run_one, jobs))
+            futures = [ex.submit(_run_one, j) for j in jobs]
+            for j, f in zip(jobs, futures):
+                try:
+                    results.append(f.result())
+                except RunTerminated:
+                    raise
+                except Exception as e:  # the worker itself died (BrokenProcessPool, pickling, ...)
+                    results.append((j[0], "failed", _describe(e)))
+        except BaseException:  # KeyboardInterrupt, SIGTERM: stop, do not start the queued points
+            for f in futures:
+                f.cancel()
+            raise
         finally:
             if own:
                 ex.shutdown()
@@ -145,4 +183,10 @@ def cmd_sweep(args) -> int:
     for name, st in status.items():
         print(f"  {name:40s} {st['status']}" + (f"  ({st['error'][:80]})" if st["error"] else ""))
     failed = [n for n, st in status.items() if st["status"] != "completed"]
+    for n in failed:
+        why = status[n]["error"] or f"status {status[n]['status']}"
+        print(f"activesusp: error: sweep point {n} {status[n]['status']}: {why.splitlines()[0]}", file=sys.stderr)
+    if failed:
+        print(f"activesusp: error: {len(failed)} of {len(status)} sweep points did not complete; "
+              f"see {Path(args.output) / 'sweep.json'}", file=sys.stderr)
     return 3 if failed else 0

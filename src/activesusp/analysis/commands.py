@@ -24,6 +24,30 @@ def _err(msg: str) -> int:
     return EXIT_BAD_INPUT
 
 
+def _warn(msg: str) -> None:
+    print(f"activesusp: warning: {msg}", file=sys.stderr)
+
+
+def _check_start(start) -> str | None:
+    """Why ``--start`` is refused (None when it is fine)."""
+    if start is None:
+        return None
+    if not math.isfinite(start):
+        return f"--start must be a finite strain, got {start}"
+    if start < 0:
+        return (f"--start {start:g}: a strain cannot be negative; give a strain >= 0 "
+                "(default: the second half of the run)")
+    return None
+
+
+def _check_directory(d: Path, what: str = "run directory") -> str | None:
+    if not d.exists():
+        return f"{d}: no such {what}"
+    if not d.is_dir():
+        return f"{d} is a file, not a {what}; give the directory a run wrote (activesusp run SCENE -o DIR)"
+    return None
+
+
 def _clean(obj):
     from ..observe.common import json_safe
 
@@ -77,11 +101,13 @@ def microstructure(frames, start: float | None = None) -> dict:
 
 
 def merge_summary(directory, results: dict) -> dict:
-    """Merge ``results`` into DIR/summary.json (atomically) and return the merged dict."""
+    """Merge ``results`` into DIR/summary.json (atomically) and return the merged dict;
+    raises :class:`~activesusp.analysis.rheology.SummaryError` when it is unreadable."""
     from ..runner import write_atomic
+    from .rheology import read_summary
 
     p = Path(directory) / "summary.json"
-    summary = json.loads(p.read_text()) if p.is_file() else {}
+    summary = read_summary(directory)  # SummaryError (nothing written) when unreadable
     summary.update(_clean(results))
     write_atomic(p, json.dumps(summary, indent=2))
     return summary
@@ -111,32 +137,69 @@ def _table(results: dict) -> str:
     return "\n".join([head] + [f"  {k:<24s} {v}" for k, v in rows])
 
 
-def cmd_analyze(args) -> int:
-    """Rheology (steady window by MSER on eta, N1, eta_rot unless --start) and microstructure
-    (over the same window) into summary.json; a table, or JSON with --json."""
-    from .frames import read_trajectory
-    from .rheology import format_table, summarize, write_summary
+def analyze_run(directory, start: float | None = None, store: bool = True, warn=None) -> tuple[dict | None, dict]:
+    """What ``activesusp analyze DIR`` computes: ``(rheology, microstructure)`` (the
+    :func:`~activesusp.analysis.rheology.summarize` dict or None without rheology.csv; the
+    :func:`microstructure` dict or {} without trajectory.gsd), merged into summary.json when
+    ``store``. Raises FileNotFoundError or ValueError, naming the file, on bad input (and
+    then writes nothing). What is worked around is reported by ``warn(message)`` (default
+    a UserWarning): a dropped CSV row, a cell that is not a number, an unreadable
+    summary.json (the results are then returned but not stored)."""
+    import warnings
 
-    d = Path(args.directory)
-    if not d.is_dir():
-        return _err(f"{d}: no such run directory")
+    from .frames import read_trajectory
+    from .rheology import SummaryError, read_summary, summarize, write_summary
+
+    warn = warn or (lambda msg: warnings.warn(msg, stacklevel=3))
+    d = Path(directory)
+    status = None
+    try:
+        status = read_summary(d).get("status")
+    except SummaryError as e:
+        store = False
+        warn(f"{e}; analyzing anyway, without storing the results (fix or remove it to store them)")
+    if status is not None and status != "completed":
+        warn(f"{d}: the run is not completed (summary.json status '{status}'): these are the results so far")
     rheo = None
     if (d / "rheology.csv").is_file():
-        try:
-            rheo = summarize(d, start=args.start)
-        except ValueError as e:
-            return _err(f"{d}: {e}")
-        write_summary(d, rheo)
-    start = args.start if args.start is not None else (rheo["window"]["start"] if rheo else None)
+        rheo = summarize(d, start=start, warn=warn)
+    if start is None and rheo is not None:
+        start = rheo["window"]["start"]
     results = {}
-    if (d / "trajectory.gsd").is_file():
+    traj = d / "trajectory.gsd"
+    if traj.is_file():
         try:
-            results = microstructure(read_trajectory(d), start)
+            results = microstructure(read_trajectory(traj), start)
         except (FileNotFoundError, ValueError) as e:
-            return _err(f"{d}: {e}")
-        merge_summary(d, results)
+            if str(traj) in str(e):
+                raise
+            raise type(e)(f"{traj}: {e}") from None
     elif rheo is None:
-        return _err(f"{d}: neither rheology.csv nor trajectory.gsd: not a run directory")
+        raise ValueError(f"{d}: neither rheology.csv nor trajectory.gsd: not a run directory")
+    if status is not None:
+        (rheo if rheo is not None else results)["run_status"] = status
+    if store:
+        if rheo is not None:
+            write_summary(d, rheo)
+        if results:
+            merge_summary(d, results)
+    return rheo, results
+
+
+def cmd_analyze(args) -> int:
+    """Rheology (steady window by MSER on eta, N1, eta_rot unless --start) and microstructure
+    (over the same window) into summary.json; a table, or JSON with --json. Bad input (an
+    empty or unreadable file, a bad --start) is a one-line error, exit 2, nothing written;
+    an unreadable summary.json is a warning (the results are printed, not stored)."""
+    from .rheology import format_table
+
+    bad = _check_start(args.start) or _check_directory(Path(args.directory))
+    if bad:
+        return _err(bad)
+    try:
+        rheo, results = analyze_run(args.directory, args.start, warn=_warn)
+    except (FileNotFoundError, ValueError) as e:
+        return _err(str(e))
     if args.json:
         print(json.dumps(_clean({**(rheo or {}), **results}), indent=2))
     else:
@@ -159,19 +222,32 @@ def _rheology_columns(names) -> list[str]:
     return [c for c in names if c not in skip and not c.endswith((".kn", ".kt", "torque_z"))][:6]
 
 
-def collect_runs(directory) -> list[dict]:
+def collect_runs(directory, warn=None) -> list[dict]:
     """Every analyzed run below ``directory`` (its subdirectories holding a summary.json with
     "stripes", from ``activesusp analyze``): phi, T~_A (from scene.toml) and the stripe
-    measures, for figures over a sweep."""
+    measures, for figures over a sweep. A run whose summary.json or scene.toml is unreadable
+    is skipped with a UserWarning (or ``warn(message)``)."""
     import tomllib
+    import warnings
 
+    from .rheology import SummaryError, read_summary
+
+    warn = warn or (lambda msg: warnings.warn(msg, stacklevel=3))
     rows = []
     for s in sorted(Path(directory).glob("*/summary.json")):
-        summ = json.loads(s.read_text())
+        try:
+            summ = read_summary(s.parent)
+        except SummaryError as e:
+            warn(f"{e}: run skipped")
+            continue
         scene = s.parent / "scene.toml"
         if "stripes" not in summ or not scene.is_file():
             continue
-        sc = tomllib.loads(scene.read_text())
+        try:
+            sc = tomllib.loads(scene.read_text())
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+            warn(f"{scene} is unreadable ({e}): run skipped")
+            continue
         torque = sc.get("interactions", {}).get("active_torque", {}).get("torque")
         if not isinstance(torque, (int, float)):
             continue  # a protocol or an absolute torque: no single T~_A
@@ -183,7 +259,7 @@ def collect_runs(directory) -> list[dict]:
 
 
 def _sweep_figure(kind, d):
-    rows = collect_runs(d)
+    rows = collect_runs(d, warn=_warn)
     if not rows:
         raise ValueError(f"{d}: no analyzed runs below it (run `activesusp analyze` on each run first)")
     from ..plot.figures import linear_fit, phase_diagram, width_vs_torque
@@ -204,26 +280,43 @@ def _sweep_figure(kind, d):
 
 
 def cmd_plot(args) -> int:
-    import gsd.hoomd
+    bad = _check_start(args.start)
+    if bad:
+        return _err(bad)
+    if args.kind == "movie" and args.fps < 1:
+        return _err(f"--fps {args.fps}: frames per second must be a positive integer, e.g. --fps 8")
+    d = Path(args.directory)
+    bad = _check_directory(d, "run directory" if args.kind not in ("width", "phase") else "directory")
+    if bad:
+        return _err(bad)
+    try:
+        out = _plot(args, d)
+    except (FileNotFoundError, ValueError) as e:
+        return _err(str(e))
+    print(out)
+    return EXIT_OK
+
+
+def _plot(args, d: Path) -> Path:
+    """Write the figure ``args.kind`` of ``d``; returns its path. ValueError on bad input."""
     from matplotlib.figure import Figure
 
-    d = Path(args.directory)
+    from .frames import open_trajectory
+
     if args.kind in ("width", "phase"):  # over a directory of runs (a sweep)
-        try:
-            fig = _sweep_figure(args.kind, d)
-        except ValueError as e:
-            return _err(str(e))
+        fig = _sweep_figure(args.kind, d)
         out = d / f"{args.kind}.png"
         _save(fig, out)
-        print(out)
-        return EXIT_OK
+        return out
     traj_path = d / "trajectory.gsd"
     if args.kind != "rheology" and not traj_path.is_file():
-        return _err(f"{d}: no trajectory.gsd; run with output.trajectory_every > 0")
+        raise ValueError(f"{d}: no trajectory.gsd; run with output.trajectory_every > 0")
     if args.kind == "snapshot":
         from ..plot.snapshot import snapshot
 
-        with gsd.hoomd.open(str(traj_path), "r") as t:
+        with open_trajectory(traj_path) as t:
+            if len(t) == 0:
+                raise ValueError(f"{traj_path}: the trajectory holds no frames")
             ax = snapshot(t[len(t) - 1])
         out = d / "snapshot.png"
         _save(ax.figure, out)
@@ -232,20 +325,27 @@ def cmd_plot(args) -> int:
         from .frames import read_trajectory, steady_frames
         from .profiles import Profiles
 
-        frames = steady_frames(read_trajectory(d), args.start)
+        every = read_trajectory(traj_path)
+        if not every:
+            raise ValueError(f"{traj_path}: the trajectory holds no frames")
+        frames = steady_frames(every, args.start)
+        if not frames:
+            raise ValueError(f"{traj_path}: no frame at strain >= --start {args.start:g} (the last is at strain "
+                             f"{every[-1].strain:g}); give a smaller --start")
         out = d / "profiles.png"
         _save(profiles_figure(Profiles().compute(frames)), out)
     elif args.kind == "rheology":
         from ..plot.figures import rheology_axes
+        from .rheology import read_table
 
         p = d / "rheology.csv"
         if not p.is_file():
-            return _err(f"{d}: no rheology.csv")
-        table = np.genfromtxt(p, delimiter=",", names=True, deletechars="")
+            raise ValueError(f"{d}: no rheology.csv")
+        table = read_table(d, warn=_warn)
         cols = _rheology_columns(table.dtype.names)
         if not cols:
-            return _err(f"{p}: no columns to plot")
-        start = args.start if args.start is not None else 0.5 * float(np.max(table["strain"]))
+            raise ValueError(f"{p}: no columns to plot")
+        start = args.start if args.start is not None else 0.5 * float(np.nanmax(table["strain"]))
         fig = Figure(figsize=(6.0, 1.8 * len(cols) + 0.6), layout="constrained")
         for ax, c in zip(fig.subplots(len(cols), 1, sharex=True, squeeze=False)[:, 0], cols):
             rheology_axes(table, [c], ax=ax, steady_start=start)
@@ -255,18 +355,27 @@ def cmd_plot(args) -> int:
         from ..plot.movie import write_movie
 
         out = d / "movie.gif"
-        with gsd.hoomd.open(str(traj_path), "r") as t:
+        with open_trajectory(traj_path) as t:
             write_movie(out, t, fps=args.fps)
-    print(out)
-    return EXIT_OK
+    return out
 
 
 def cmd_pair(args) -> int:
     from ..plot.figures import pair_axes
-    from .pair import pair_trajectories, save_pair_trajectories
+    from .pair import check_pair, pair_trajectories, save_pair_trajectories
 
     d = Path(args.output)
-    d.mkdir(parents=True, exist_ok=True)
+    try:
+        for t in args.torques:
+            check_pair(t, offset=args.offset, x0=args.x0, flag="--")
+    except ValueError as e:
+        return _err(str(e))
+    if d.exists() and not d.is_dir():
+        return _err(f"-o {d} is an existing file, not a directory; give a directory for pair.csv and pair.png")
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        return _err(f"-o {d}: cannot create the directory ({e.strerror or e}); choose another -o")
     trajs = pair_trajectories(args.torques, offset=args.offset, x0=args.x0)
     save_pair_trajectories(d / "pair.csv", trajs)
     _save(pair_axes(trajs).figure, d / "pair.png")
@@ -290,7 +399,7 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("kind", choices=PLOT_KINDS)
     p.add_argument("directory")
     p.add_argument("--start", type=float, default=None, help="steady window start (strain)")
-    p.add_argument("--fps", type=int, default=8, help="movie frames per second")
+    p.add_argument("--fps", type=int, default=8, help="movie frames per second (a positive integer)")
     p.set_defaults(func=cmd_plot)
 
     q = subparsers.add_parser("pair", help="the pair experiment: two rotors passing in shear")

@@ -16,6 +16,7 @@ analysis existed can be analysed.
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -131,8 +132,21 @@ def as_frame(obj) -> Frame:
     raise TypeError(f"cannot analyse a {type(obj).__name__}; give a State, Simulation, gsd frame or Frame")
 
 
-def read_trajectory(path, start: float | None = None) -> list[Frame]:
-    """All frames of a GSD file (or of ``DIR/trajectory.gsd``) with strain >= ``start``."""
+class TrajectoryError(ValueError):
+    """A trajectory file that cannot be read (truncated or corrupt)."""
+
+
+def _unreadable(p, e) -> TrajectoryError:
+    why = str(e).replace(f": {p}", "").strip() or type(e).__name__
+    return TrajectoryError(f"{p}: cannot read the trajectory ({why}); the file is truncated or corrupt "
+                           "(was the run killed while writing it?): rerun, or remove it to analyze rheology.csv only")
+
+
+@contextmanager
+def open_trajectory(path):
+    """``gsd.hoomd.open(path, "r")`` (``path`` a GSD file or a run directory) as a context
+    manager; a truncated or corrupt file raises :class:`TrajectoryError` (a ValueError)
+    naming it, also when a frame fails to read inside the ``with`` block."""
     import gsd.hoomd
 
     p = Path(path)
@@ -140,7 +154,31 @@ def read_trajectory(path, start: float | None = None) -> list[Frame]:
         p = p / "trajectory.gsd"
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no trajectory; run with output.trajectory_every > 0")
-    with gsd.hoomd.open(str(p), "r") as traj:
+    try:
+        traj = gsd.hoomd.open(str(p), "r")
+    except (RuntimeError, OSError, EOFError) as e:
+        raise _unreadable(p, e) from None
+    try:
+        with traj:
+            yield traj
+    except (RuntimeError, OSError, EOFError) as e:
+        if not _from_gsd(e):  # the caller's own error: not the file's fault
+            raise
+        raise _unreadable(p, e) from None
+
+
+def _from_gsd(e: BaseException) -> bool:
+    tb = e.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    return tb is not None and Path(tb.tb_frame.f_code.co_filename).parent.name == "gsd"  # gsd/fl.pyx, gsd/hoomd.py
+
+
+def read_trajectory(path, start: float | None = None) -> list[Frame]:
+    """All frames of a GSD file (or of ``DIR/trajectory.gsd``) with strain >= ``start``.
+    Raises FileNotFoundError (no file) or :class:`TrajectoryError` (a truncated or corrupt
+    file)."""
+    with open_trajectory(path) as traj:
         frames = [Frame.from_gsd(f) for f in traj]
     if start is not None:
         frames = [f for f in frames if f.strain >= start - 1e-9]

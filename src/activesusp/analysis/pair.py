@@ -91,6 +91,34 @@ def pair_interactions(torque: float, lubrication: bool | None = None, **contact_
     return inters
 
 
+def check_pair(torque: float = 0.0, offset: float = 1.0, x0: float = 6.0, box: float = 60.0,
+               flag: str = "") -> None:
+    """Raise ValueError, naming the parameter and its allowed range, unless the pair
+    experiment is meaningful: a finite ``torque``; ``0 < offset < box/4`` (A starts above B,
+    so the shear carries it over B: with offset <= 0 it never passes, and the run lasts a
+    strain 2 x0/offset); ``0 < x0 < box/4`` (A starts upstream of B); the rotors apart at
+    the start (|r_A - r_B| >= 2a); box/4 keeps the periodic images out of range. ``flag``
+    prefixes the names (``"--"`` for the command line)."""
+    import math
+
+    limit = box / 4
+    for name, v in (("torques" if flag else "torque", torque), ("offset", offset), ("x0", x0)):
+        if not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
+            raise ValueError(f"{flag}{name} {v!r}: must be a finite number")
+    if not 0 < offset < limit:
+        raise ValueError(f"{flag}offset {offset:g}: the initial y offset of A above B must be in (0, {limit:g}) "
+                         f"(units of a; > 0 so the shear carries A over B, < box/4 = {limit:g} to keep the "
+                         "periodic images away)")
+    if not 0 < x0 < limit:
+        raise ValueError(f"{flag}x0 {x0:g}: the initial upstream distance of A from B must be in (0, {limit:g}) "
+                         f"(units of a; > 0 so A starts upstream and passes B, < box/4 = {limit:g} to keep the "
+                         "periodic images away)")
+    r0 = math.hypot(x0, offset)
+    if r0 < 2.0:
+        raise ValueError(f"{flag}x0 {x0:g} with {flag}offset {offset:g}: the rotors would overlap at the start "
+                         f"(distance {r0:.3g} < 2a, the contact distance); make sqrt(x0^2 + offset^2) >= 2")
+
+
 def pair_trajectory(torque: float, offset: float = 1.0, x0: float = 6.0, box: float = 60.0,
                     strain: float | None = None, record_every: float = 0.01,
                     max_displacement: float = 5e-3, lubrication: bool | None = None,
@@ -102,8 +130,7 @@ def pair_trajectory(torque: float, offset: float = 1.0, x0: float = 6.0, box: fl
     from ..simulation import Simulation
     from ..state import State
 
-    if not 0 < offset < box / 4 or not 0 < x0 < box / 4:
-        raise ValueError(f"offset={offset} and x0={x0} must be positive and below box/4={box / 4}")
+    check_pair(torque, offset, x0, box)
     c = np.array([box / 2, box / 2])
     pos = np.array([c + [-x0 / 2, offset / 2], c - [-x0 / 2, offset / 2]])
     st = State(pos=pos, radius=np.ones(2), box=Box.square(box))

@@ -43,16 +43,112 @@ _EXTREME = (".max_overlap", ".max_stretch")  # also report the largest value in 
 _CONTACT = (".Z",) + _EXTREME
 
 
-def read_table(run_dir) -> np.ndarray:
-    """``rheology.csv`` of a run directory as a structured array (names kept as written)."""
+class TableWarning(UserWarning):
+    """A problem :func:`read_table` worked around: a cell that is not a number (read as
+    NaN), or a partial or malformed row (dropped). The message names the line and column."""
+
+
+class SummaryError(ValueError):
+    """``summary.json`` exists but is not a JSON object (corrupt or hand-edited)."""
+
+
+_AXES = ("step", "time", "strain")  # a row without these cannot be placed: dropped
+_MAX_CELL_WARNINGS = 5
+
+
+def read_table(run_dir, warn=None) -> np.ndarray:
+    """``rheology.csv`` of a run directory as a structured float64 array (names kept as
+    written).
+
+    Tolerant of a run killed while writing: a last row cut short (fewer fields than the
+    header, or no final newline) and any row with the wrong number of fields are dropped,
+    and a cell that is not a number is read as NaN (a row whose step, time or strain is
+    not a number is dropped), each with a :class:`TableWarning` naming the line and column
+    (or, given ``warn``, a call ``warn(message)`` instead). Raises FileNotFoundError (no
+    file) or ValueError (an empty file, a bad header, or no data rows)."""
+    import csv
+    import warnings
+
+    def note(msg):
+        if warn is None:
+            warnings.warn(msg, TableWarning, stacklevel=3)
+        else:
+            warn(msg)
+
     p = Path(run_dir) / "rheology.csv"
     if not p.is_file():
         raise FileNotFoundError(f"{run_dir}: no rheology.csv (was output.log_every = 0?)")
-    table = np.genfromtxt(p, delimiter=",", names=True, deletechars="", dtype=np.float64)
-    table = np.atleast_1d(table)
-    if table.dtype.names is None or table.size == 0:
-        raise ValueError(f"{p}: the table has no rows")
+    text = p.read_text(errors="replace")
+    if not text.strip():
+        raise ValueError(f"{p} is empty ({p.stat().st_size} bytes): the run logged no row (killed before its "
+                         "first step?); rerun it, or remove rheology.csv to analyze the trajectory only")
+    complete = text.endswith(("\n", "\r"))
+    lines = list(csv.reader(text.splitlines()))
+    header, body = [h.strip() for h in lines[0]], lines[1:]
+    numbered = [(k + 2, r) for k, r in enumerate(body) if any(c.strip() for c in r)]
+    n_rows = len(numbered)
+    if not complete and numbered and numbered[-1][0] == len(lines):
+        line, r = numbered.pop()
+        note(f"{p} line {line}: the last row is cut short ({len(r)} of {len(header)} fields, no final "
+             "newline; the run was killed while writing it?): dropped")
+    if len(set(header)) != len(header) or not all(header):
+        raise ValueError(f"{p}: the header line has empty or repeated column names; is it a rheology.csv?")
+    axes = [header.index(c) for c in _AXES if c in header]
+    rows, bad_cells = [], []
+    for i, (line, r) in enumerate(numbered):
+        if len(r) != len(header):
+            last = i == len(numbered) - 1 and len(r) < len(header)
+            what = "the last row is cut short" if last else "a malformed row"
+            more = " (the run was killed while writing it?)" if last else ""
+            note(f"{p} line {line}: {what}: {len(r)} fields, the header has {len(header)}{more}: dropped")
+            continue
+        try:
+            rows.append([float(c) for c in r])
+            continue
+        except ValueError:
+            pass
+        vals, bad = [], []
+        for j, c in enumerate(r):
+            try:
+                vals.append(float(c))
+            except ValueError:
+                vals.append(math.nan)
+                bad.append(j)
+        if any(j in axes for j in bad):
+            j = next(j for j in bad if j in axes)
+            note(f"{p} line {line}, column {header[j]}: {r[j]!r} is not a number: row dropped")
+            continue
+        bad_cells += [(line, header[j], r[j]) for j in bad]
+        rows.append(vals)
+    for line, col, cell in bad_cells[:_MAX_CELL_WARNINGS]:
+        note(f"{p} line {line}, column {col}: {cell!r} is not a number: read as NaN")
+    if len(bad_cells) > _MAX_CELL_WARNINGS:
+        note(f"{p}: {len(bad_cells) - _MAX_CELL_WARNINGS} more cells are not numbers: read as NaN")
+    if not rows:
+        why = (f"none of its {n_rows} rows is readable (see the warnings)" if n_rows
+               else "the run logged nothing after the header (killed at its start?)")
+        raise ValueError(f"{p} holds a header but no data row: {why}; rerun the run, or remove rheology.csv "
+                         "to analyze the trajectory only")
+    table = np.empty(len(rows), dtype=[(h, np.float64) for h in header])
+    data = np.asarray(rows, dtype=np.float64)
+    for j, h in enumerate(header):
+        table[h] = data[:, j]
     return table
+
+
+def read_summary(run_dir) -> dict:
+    """``run_dir/summary.json`` as a dict ({} when there is none); raises
+    :class:`SummaryError` when it is not a JSON object."""
+    p = Path(run_dir) / "summary.json"
+    if not p.is_file():
+        return {}
+    try:
+        summary = json.loads(p.read_text())
+    except (ValueError, UnicodeDecodeError) as e:
+        raise SummaryError(f"{p} is unreadable (not JSON: {e})") from None
+    if not isinstance(summary, dict):
+        raise SummaryError(f"{p} is unreadable (a JSON {type(summary).__name__}, not an object)")
+    return summary
 
 
 def _protocol_value(v, strain: float, time: float) -> float:
@@ -133,14 +229,15 @@ def _undefined_reason(name: str, table, sel, ctrl) -> str:
     return "NaN throughout the window"
 
 
-def summarize(run_dir, start: float | None = None, columns=KEY_COLUMNS) -> dict:
+def summarize(run_dir, start: float | None = None, columns=KEY_COLUMNS, warn=None) -> dict:
     """Steady-state averages with error bars of the rheology of a run directory.
 
     ``start``: first strain of the steady window (None: detected by MSER on each of
     ``columns`` that is defined, the latest start wins). See the module docstring for the
     returned dict. Raises FileNotFoundError (no rheology.csv) or ValueError (an empty
-    table, or ``start`` after the last row)."""
-    table = read_table(run_dir)
+    table, or ``start`` after the last row); what :func:`read_table` works around (a cut
+    last row, a cell that is not a number) is a TableWarning, or ``warn(message)``."""
+    table = read_table(run_dir, warn=warn)
     names = table.dtype.names
     strain = table["strain"] if "strain" in names else None
     if strain is not None and np.nanmax(strain) > 0:
@@ -162,7 +259,8 @@ def summarize(run_dir, start: float | None = None, columns=KEY_COLUMNS) -> dict:
     tol = 1e-9 * max(1.0, abs(float(np.nanmax(x))))
     sel = x >= s0 - tol
     if not np.any(sel):
-        raise ValueError(f"{run_dir}: the steady window start {s0:g} is after the last row ({np.nanmax(x):g})")
+        raise ValueError(f"{run_dir}: the steady window start {s0:g} is after the last row ({axis} "
+                         f"{np.nanmax(x):g}); give a smaller start")
     xs = x[sel]
     spacing = float(np.mean(np.diff(xs))) if xs.size > 1 else math.nan
     s1 = float(xs[-1])
@@ -208,11 +306,12 @@ def write_summary(run_dir, data: dict) -> dict:
     """Merge ``data`` (a :func:`summarize` dict) into ``run_dir/summary.json`` and return the
     merged dict. Existing keys are kept (nested dicts are merged, a key present in both is
     replaced by ``data``'s); NaN/inf are written as null (strict JSON). Atomic: a temporary
-    file in the same directory, then ``os.replace``."""
+    file in the same directory, then ``os.replace``. Raises :class:`SummaryError` (and
+    writes nothing) when the existing summary.json is unreadable."""
     from ..observe.common import write_text_atomic
 
     p = Path(run_dir) / "summary.json"
-    summary = json.loads(p.read_text()) if p.is_file() else {}
+    summary = read_summary(run_dir)
     merged = _deep_merge(summary, _clean(data))
     write_text_atomic(p, json.dumps(merged, indent=2, allow_nan=False))
     return merged
@@ -258,4 +357,4 @@ def analyze(run_dir, start: float | None = None, write: bool = True) -> tuple[di
 
 
 __all__ = ["summarize", "write_summary", "format_table", "analyze", "average", "control", "read_table",
-           "KEY_COLUMNS"]
+           "read_summary", "TableWarning", "SummaryError", "KEY_COLUMNS"]

@@ -18,7 +18,10 @@ def write_movie(path, frames, fps: int = 8, dpi: int = 80, stride: int = 1, max_
                 **snapshot_kwargs) -> int:
     """Write ``frames`` (gsd.hoomd.Frame objects or States; a trajectory opened with
     ``gsd.hoomd.open``) to the GIF ``path``; every ``stride``-th frame, at most ``max_frames``
-    (evenly thinned). Returns the number of frames written."""
+    (evenly thinned). Returns the number of frames written. ``fps`` must be a positive
+    integer (ValueError)."""
+    if isinstance(fps, bool) or not isinstance(fps, (int, np.integer)) or fps < 1:
+        raise ValueError(f"fps={fps!r}: frames per second must be a positive integer, e.g. 8")
     idx = np.arange(0, len(frames), max(1, int(stride)))
     if idx.size > max_frames:
         idx = idx[np.linspace(0, idx.size - 1, max_frames).round().astype(int)]
