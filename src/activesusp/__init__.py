@@ -7,7 +7,7 @@ from .flows import Flow, PlanarExtension, Quiescent, SimpleShear
 from .integrate import IntegratorSpec
 from .interactions import ActiveTorque, Interaction, StokesDrag
 from .protocol import Protocol
-from .simulation import Simulation, SimulationError, StepContext
+from .simulation import RunTerminated, Simulation, SimulationError, StepContext
 from .state import ConfigurationError, State
 
 __version__ = "0.1.0"
@@ -15,5 +15,5 @@ __version__ = "0.1.0"
 __all__ = [
     "Box", "State", "ConfigurationError", "Flow", "SimpleShear", "PlanarExtension", "Quiescent", "Interaction",
     "StokesDrag", "ActiveTorque", "IntegratorSpec", "Protocol", "Simulation",
-    "SimulationError", "StepContext", "__version__",
+    "RunTerminated", "SimulationError", "StepContext", "__version__",
 ]

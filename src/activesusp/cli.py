@@ -1,7 +1,8 @@
 """Command line: ``activesusp run|resume|demo|plugins|analyze|plot|pair|oddeven|bench|sweep``.
 
 Exit codes: 0 success, 2 bad input (nothing was run or written), 3 the run failed (the
-directory holds the diagnostic, the last good frame and a checkpoint), 130 interrupted.
+directory holds the diagnostic, the last good frame and a checkpoint), 130 interrupted by
+SIGINT, 143 by SIGTERM (the state at the stop is saved; ``activesusp resume DIR`` continues).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import sys
 from importlib import resources
 from pathlib import Path
 
-EXIT_OK, EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED = 0, 2, 3, 130
+EXIT_OK, EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 2, 3, 130, 143
 
 
 def _err(msg: str) -> None:
@@ -23,25 +24,39 @@ def demo_scene_text() -> str:
 
 
 def _run(scene, out, args) -> int:
-    from .runner import run_scene
+    from .runner import RunFailed, run_scene
     from .scene import SceneError
-    from .simulation import SimulationError
+    from .simulation import RunTerminated, SimulationError
     from .state import ConfigurationError
 
+    resume = getattr(args, "resume", False)
     try:
         sim = run_scene(scene, out, overwrite=getattr(args, "overwrite", False), quiet=args.quiet,
-                        resume=getattr(args, "resume", False))
+                        resume=resume, command=f"activesusp {args.command}")
     except (SceneError, ConfigurationError) as e:
         _err(str(e))
         return EXIT_BAD_INPUT
     except SimulationError as e:
         _err(f"the run failed: {e}\n  the last good state is in {out}/checkpoint.npz; see {out}/summary.json")
         return EXIT_FAILED
+    except RunFailed as e:
+        _err(f"the run failed: {e}\n  see {out}/summary.json (status, cause and traceback)")
+        return EXIT_FAILED
+    except (KeyboardInterrupt, RunTerminated) as e:
+        name = "SIGINT" if isinstance(e, KeyboardInterrupt) else "SIGTERM"
+        print(f"activesusp: interrupted ({name}); the state at the stop is saved: continue with "
+              f"'activesusp resume {out}'", file=sys.stderr)
+        return EXIT_INTERRUPTED if isinstance(e, KeyboardInterrupt) else EXIT_TERMINATED
     if not args.quiet:
-        sps = sim.wall_time / max(sim.last_run_strain, 1e-300) if sim.last_run_strain > 0 else float("nan")
-        print(f"{sim.status}: {sim.steps_run} steps, strain {sim.state.strain:.4g}, "
-              f"wall {sim.wall_time:.2f} s ({sps:.3g} s per unit strain) -> {out}")
-    return EXIT_OK if sim.status == "completed" else EXIT_INTERRUPTED
+        if sim.steps_run == 0:
+            clock = "strain" if scene.run.strain is not None else "time"
+            print(f"nothing to do: {out} is already at {clock} {getattr(sim.state, clock):.6g}, the target; "
+                  "give a larger --strain (or run.time) to continue")
+        else:
+            sps = sim.wall_time / sim.last_run_strain if sim.last_run_strain > 0 else float("nan")
+            print(f"{sim.status}: {sim.steps_run} steps, strain {sim.state.strain:.4g}, "
+                  f"wall {sim.wall_time:.2f} s ({sps:.3g} s per unit strain) -> {out}")
+    return EXIT_OK
 
 
 def cmd_run(args) -> int:
@@ -92,7 +107,10 @@ def cmd_plugins(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     p = argparse.ArgumentParser(prog="activesusp", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"activesusp {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     def common(sp):

@@ -15,12 +15,17 @@ Every check of the input happens before the directory is touched.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import json
+import os
 import platform
+import sys
+import traceback
 from pathlib import Path
 
 from . import __version__
+from .observe.common import json_safe
 from .scene import Scene, SceneError
 from .simulation import SimulationError
 
@@ -41,6 +46,14 @@ def prepare_directory(directory, overwrite: bool) -> Path:
     d = Path(directory)
     if d.exists() and not d.is_dir():
         raise SceneError(f"output '{d}' exists and is not a directory; choose another -o")
+    parent = next((p for p in d.absolute().parents if p.exists()), None)
+    if not d.exists() and parent is not None:
+        if not parent.is_dir():
+            raise SceneError(f"output '{d}': '{parent}' is a file, not a directory; choose another -o")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise SceneError(f"output '{d}': cannot create it, '{parent}' is not writable; choose another -o")
+    if d.is_dir() and not os.access(d, os.W_OK | os.X_OK):
+        raise SceneError(f"output '{d}' is not writable; choose another -o")
     if d.exists() and holds_run(d):
         if not overwrite:
             raise SceneError(f"output directory '{d}' holds another run; choose another -o or pass --overwrite")
@@ -57,7 +70,7 @@ def load_final_state(run_dir):
     return state
 
 
-def _observers(scene: Scene, d: Path, append: bool, sim):
+def _observers(scene: Scene, d: Path, append: bool, sim, on_checkpoint=None):
     from .observe import Checkpointer, GSDTrajectory, RheologyTable, SnapshotAtEnd
 
     out = scene.output
@@ -69,7 +82,7 @@ def _observers(scene: Scene, d: Path, append: bool, sim):
         obs.append(table)
     if out.trajectory_every > 0:
         obs.append(GSDTrajectory(d / "trajectory.gsd", out.trajectory_every, mode="a" if append else "w"))
-    obs.append(Checkpointer(d / "checkpoint.npz", out.checkpoint_every))
+    obs.append(Checkpointer(d / "checkpoint.npz", out.checkpoint_every, after_write=on_checkpoint))
     if out.snapshot:
         obs.append(SnapshotAtEnd(d / "snapshot.png"))
     return obs
@@ -89,65 +102,299 @@ def _stress_row(sim):
 
 def summary_dict(sim, scene: Scene, status: str, error: str | None = None, started: str = "") -> dict:
     run_strain = getattr(sim, "last_run_strain", sim.state.strain)
+    wall = float(sim.elapsed_wall_time)
     return {
         "status": status,
         "error": error,
         "activesusp_version": __version__,
         "machine": platform.platform(),
         "started": started,
-        "finished": None if status == "running" else _dt.datetime.now().isoformat(timespec="seconds"),
+        "finished": None if status == "running" else _now(),
+        "updated": _now(),
         "n": sim.state.n,
         "phi": sim.state.area_fraction,
         "steps": int(sim.state.step),
         "steps_this_run": int(sim.steps_run),
         "strain": float(sim.state.strain),
         "time": float(sim.state.time),
-        "wall_time": float(sim.wall_time),
+        "wall_time": wall,
         "seconds_per_strain": float(sim.wall_time / run_strain) if run_strain > 0 else None,
         "steps_per_strain": float(sim.steps_run / run_strain) if run_strain > 0 else None,
         "solver": type(sim.solver).__name__,
     }
 
 
+def _now() -> str:
+    return _dt.datetime.now().isoformat(timespec="seconds")
+
+
+# --- one writer per run directory ----------------------------------------------------------
+LOCK_FILE = ".lock"
+
+
+class RunDirectoryBusy(SceneError):
+    """Another live process writes this run directory (its lock is held)."""
+
+
+def _lock_info(fd) -> dict:
+    os.lseek(fd, 0, os.SEEK_SET)
+    raw = os.read(fd, 4096)
+    try:
+        return json.loads(raw.decode()) if raw.strip() else {}
+    except ValueError:
+        return {}
+
+
+@contextlib.contextmanager
+def writer_lock(directory: Path, command: str):
+    """Hold an exclusive OS lock (``flock``) on ``DIR/.lock`` for the life of a run; the kernel
+    releases it on any exit, kill -9 included. A second writer gets :class:`RunDirectoryBusy`
+    naming the live process. Yields what the previous holder recorded (pid, command, started)
+    if it never released cleanly (a killed run: the file still holds its record), else {}."""
+    import fcntl
+
+    directory.mkdir(parents=True, exist_ok=True)
+    fd = os.open(directory / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            info = _lock_info(fd)
+            raise RunDirectoryBusy(
+                f"run directory '{directory}' is being written by process {info.get('pid', '?')} "
+                f"({info.get('command', 'another activesusp run')}, since {info.get('started', '?')}); wait for it "
+                "to finish or stop it, or choose another directory; nothing was changed") from None
+        stale = _lock_info(fd)
+        os.ftruncate(fd, 0)
+        os.lseek(fd, 0, os.SEEK_SET)
+        os.write(fd, json.dumps({"pid": os.getpid(), "command": command, "started": _now()}).encode())
+        os.fsync(fd)
+        try:
+            yield stale
+        finally:
+            os.ftruncate(fd, 0)  # a clean release leaves no record
+    finally:
+        os.close(fd)  # releases the lock
+
+
+# --- what a resume may change --------------------------------------------------------------
+def _flatten(d, prefix=""):
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and v:
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def resume_changes(old: Scene, new: Scene) -> dict:
+    """``{key: [old, new]}`` of every field a resume changes; SceneError (naming the key and
+    what to do) for a change a resume cannot make. A resume may change the step control and
+    outputs (``run.*``, ``output.*``), the parameters (numbers or protocols, evaluated on the
+    run's own clock) of the flow and of the interactions the run already has. It may not change
+    the particles (``system.*``: they come from the checkpoint), the flow's kind, or which
+    interactions there are: those are a new run from this one's final state
+    (``system.initial = DIR``)."""
+    a, b = _flatten(old.to_dict()), _flatten(new.to_dict())
+    changes = {k: [a.get(k), b.get(k)] for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)}
+    fresh = "start a new run from this one's final state instead (system.initial = '<this directory>')"
+    added = set(new.interactions) - set(old.interactions)
+    removed = set(old.interactions) - set(new.interactions)
+    if added or removed:
+        which = ", ".join([f"adds interactions.{n}" for n in sorted(added)] + [f"removes interactions.{n}" for n in sorted(removed)])
+        raise SceneError(f"resume --set: this {which}; a resume keeps the run's interactions: {fresh}")
+    for k in changes:
+        if k.startswith(("run.", "output.")) or (k.startswith(("interactions.", "flow.")) and k != "flow.kind"):
+            continue
+        if k == "flow.kind":
+            raise SceneError(f"resume --set flow.kind: the run is in flow '{old.flow.kind}'; a resume cannot change "
+                             f"the flow's kind: {fresh}")
+        raise SceneError(f"resume --set {k}: the particles come from the checkpoint, so system.* cannot change on "
+                         f"resume: {fresh}")
+    return changes
+
+
+def _read_summary(d: Path) -> dict:
+    try:
+        data = json.loads((d / "summary.json").read_text())
+        return data if isinstance(data, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
+
 def run_scene(scene: Scene, directory, overwrite: bool = False, progress: bool | None = None,
-              resume: bool = False, quiet: bool = False):
+              resume: bool = False, quiet: bool = False, command: str = "activesusp run"):
     """Run ``scene`` into ``directory``; returns the finished Simulation.
 
-    Raises SceneError (bad input, nothing written) or SimulationError (the run failed: the
-    directory holds the last good checkpoint and frame and a summary with the diagnostic).
+    Raises SceneError (bad input, nothing written; :class:`RunDirectoryBusy` when another
+    process writes the directory) before any step, SimulationError (the run failed: the
+    directory holds the last good checkpoint and frame and a summary with the diagnostic),
+    KeyboardInterrupt / :class:`RunTerminated` (SIGINT / SIGTERM: the state at the stop is
+    saved, status "interrupted"), or :class:`RunFailed` for any other error during the run
+    (an unwritable or full disk, a plugin's exception), with the cause in summary.json. Every
+    exit leaves summary.json with the truth: completed, interrupted or failed; while the run
+    goes it is refreshed at every checkpoint (strain, steps, wall time), so a killed run shows
+    how far it got.
+
+    On ``resume`` the scene may differ from the directory's scene.toml only where
+    :func:`resume_changes` allows; the changes are written into scene.toml and recorded with
+    the run's segments in summary.json (``segments``: start and end strain, changes, status).
     """
     from .observe import ProgressBar
     from .observe.checkpoint import load_checkpoint
 
     d = Path(directory)
+    previous = _read_summary(d) if resume else {}
+    changes = {}
     if resume:
         if not (d / "checkpoint.npz").is_file():
             raise SceneError(f"'{d}' holds no checkpoint.npz to resume from")
+        if (d / "scene.toml").is_file():
+            changes = resume_changes(Scene.load(d / "scene.toml"), scene)
     else:
         prepare_directory(d, overwrite)
-    state = load_checkpoint(d / "checkpoint.npz")[0] if resume else None
-    sim = scene.build_simulation(state=state)  # validates everything (state, plugins, solver) first
+    check_resources(scene, quiet)
+    lock = writer_lock(d, command) if d.is_dir() else None
+    stale = lock.__enter__() if lock is not None else {}
+    try:
+        state = load_checkpoint(d / "checkpoint.npz")[0] if resume else None
+        sim = scene.build_simulation(state=state)  # validates everything (state, plugins, solver) first
+        if lock is None:  # a new directory: nobody could write it before it existed
+            lock = writer_lock(d, command)
+            stale = lock.__enter__()
+        return _run_locked(scene, d, sim, overwrite, resume, progress, quiet, previous, changes, stale)
+    finally:
+        if lock is not None:
+            lock.__exit__(None, None, None)
+
+
+class RunFailed(RuntimeError):
+    """A run stopped by an error that is not a numerical failure (I/O, a plugin's exception);
+    summary.json has status "failed" and the cause."""
+
+
+def _run_locked(scene, d, sim, overwrite, resume, progress, quiet, previous, changes, stale):
+    from .observe import ProgressBar
+    from .simulation import RunTerminated
+
     if not resume:
-        d.mkdir(parents=True, exist_ok=True)
         if overwrite:
             for f in RUN_FILES:
                 if (d / f).exists():
                     (d / f).unlink()
         write_atomic(d / "scene.toml", scene.to_toml())
-    sim.observers = _observers(scene, d, append=resume, sim=sim)
-    started = _dt.datetime.now().isoformat(timespec="seconds")
-    write_atomic(d / "summary.json", json.dumps(summary_dict(sim, scene, "running", started=started), indent=2))
+    elif changes:
+        write_atomic(d / "scene.toml", scene.to_toml())
+    segments = list(previous.get("segments", [])) if resume else []
+    if resume and not segments and previous:  # a run from before segments were recorded
+        segments.append({"from_strain": 0.0, "to_strain": previous.get("strain"), "status": previous.get("status"),
+                         "changes": {}, "started": previous.get("started"), "finished": previous.get("finished")})
+    if stale and segments and segments[-1].get("status") == "running":
+        segments[-1]["status"] = f"killed (process {stale.get('pid')} ended without a final status)"
+    started = _now()
+    segment = {"from_strain": float(sim.state.strain), "to_strain": None, "status": "running",
+               "changes": {k: v for k, v in changes.items()}, "started": started, "finished": None}
+    segments.append(segment)
+
+    def summary(status, error=None, **extra):
+        segment.update(to_strain=float(sim.state.strain), status=status, finished=None if status == "running" else _now())
+        out = summary_dict(sim, scene, status, error, started)
+        out["segments"] = segments
+        out.update(extra)
+        write_atomic(d / "summary.json", json.dumps(json_safe(out), indent=2))
+
+    sim.observers = _observers(scene, d, append=resume, sim=sim, on_checkpoint=lambda s: summary("running"))
     r = scene.run
     total = r.strain if r.strain is not None else r.time
     bar = ProgressBar(total - (sim.state.strain if r.strain is not None else sim.state.time),
                       enabled=(False if quiet else progress))
     try:
+        summary("running")
         sim.run(strain=r.strain, time=r.time if r.strain is None else None, progress=bar)
     except SimulationError as err:
         bar.close()
-        write_atomic(d / "summary.json", json.dumps(summary_dict(sim, scene, "failed", str(err), started), indent=2))
+        summary("failed", str(err))
         raise
+    except (KeyboardInterrupt, RunTerminated) as err:
+        bar.close()
+        summary("interrupted", "SIGINT" if isinstance(err, KeyboardInterrupt) else "SIGTERM")
+        raise
+    except Exception as err:  # noqa: BLE001 -- every other exit must also leave the truth
+        bar.close()
+        cause = f"{type(err).__name__}: {err}"
+        try:
+            summary("failed", cause, traceback=traceback.format_exc())
+        except Exception as e2:  # noqa: BLE001 -- e.g. the disk is full: say so on the way out
+            cause += f" (and summary.json could not be updated: {type(e2).__name__}: {e2})"
+        raise RunFailed(cause) from err
     bar.close()
-    summary = summary_dict(sim, scene, sim.status, started=started)
-    write_atomic(d / "summary.json", json.dumps(summary, indent=2))
+    summary(sim.status)
     return sim
+
+
+# --- resources -----------------------------------------------------------------------------
+#: measured on the benchmark machine (docs/reliability.md, 2026-12-15; maxrss growth of building
+#: the state and taking 3 steps at n = 1e5, less the interpreter and compiled kernels, ~300 MB):
+#: bytes per particle, and CPU seconds per particle per unit strain (benchmarks/scaling: full
+#: model 1.76 s/strain at n = 500, 10.7 at 3000; contact-only 1.88 at 3000), by the kind of scene
+BASE_BYTES = 3e8
+BYTES_PER_PARTICLE = {"pair_resistance": 6.0e3, "pairwise": 1.9e3, "one_body": 0.6e3}
+SECONDS_PER_PARTICLE_STRAIN = {"pair_resistance": 3.6e-3, "pairwise": 6.3e-4, "one_body": 1e-5}
+
+
+def estimate(scene: Scene) -> dict:
+    """Memory (bytes) and cost (CPU seconds per unit strain on the benchmark machine) of a scene,
+    from n and the interactions it composes, before anything is built."""
+    from .plugins import interaction_registry
+
+    n = scene.system.n if not scene.system.initial else None
+    if n is None:
+        return {"bytes": None, "seconds_per_strain": None}
+    reg = interaction_registry()
+    classes = [reg[k] for k in scene.interactions]
+    kind = ("pair_resistance" if any(c.pair_resistance and c.name == "lubrication" for c in classes)
+            else "pairwise" if any(c.pairwise for c in classes) else "one_body")
+    return {"bytes": BASE_BYTES + BYTES_PER_PARTICLE[kind] * n,
+            "seconds_per_strain": SECONDS_PER_PARTICLE_STRAIN[kind] * n, "kind": kind}
+
+
+def available_memory() -> float | None:
+    """Bytes of memory this process can still use (MemAvailable, or the cgroup limit), None if
+    unknown."""
+    avail = None
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                avail = float(line.split()[1]) * 1024
+    except OSError:
+        pass
+    for p in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            v = Path(p).read_text().strip()
+            if v != "max" and float(v) < 1e17:
+                avail = min(avail, float(v)) if avail is not None else float(v)
+        except (OSError, ValueError):
+            pass
+    return avail
+
+
+def check_resources(scene: Scene, quiet: bool = True) -> dict:
+    """Print the estimate (unless quiet, and only for runs large enough to matter) and refuse,
+    before the state is built, a run that cannot fit in this machine's memory."""
+    est = estimate(scene)
+    b = est["bytes"]
+    if b is None:
+        return est
+    avail = available_memory()
+    if avail is not None and b > avail:
+        raise SceneError(
+            f"system.n={scene.system.n}: this run needs about {b / 2**30:.1f} GiB of memory and this machine has "
+            f"{avail / 2**30:.1f} GiB available; lower system.n (at most "
+            f"~{int(max(avail - BASE_BYTES, 0) / BYTES_PER_PARTICLE[est['kind']]):,} for this scene)")
+    if not quiet and scene.system.n >= 20_000:
+        print(f"activesusp: estimate for n = {scene.system.n:,}: ~{b / 2**20:.0f} MiB of memory, "
+              f"~{est['seconds_per_strain']:.3g} CPU s per unit strain ({est['kind']} scene, benchmark machine)",
+              file=sys.stderr, flush=True)
+    return est

@@ -76,8 +76,10 @@ class SystemSpec:
                 f"phi={self.phi} is not below random close packing in 2D ({PHI_RCP_2D}): random "
                 f"configurations cannot be built; choose phi < {PHI_RCP_2D}"
             )
-        if any(r <= 0 for r in self.radii) or not self.radii:
-            raise ValueError(f"radii={list(self.radii)} must be positive numbers (units of a)")
+        if not self.radii or not all(r > 0 and math.isfinite(r) for r in self.radii):
+            raise ValueError(f"radii={list(self.radii)} must be positive finite numbers (units of a)")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed={self.seed!r} must be a non-negative integer")
         if self.fractions and len(self.fractions) != len(self.radii):
             raise ValueError("fractions must give one number fraction per radius")
 
@@ -104,6 +106,8 @@ class RunSpec:
                 raise ValueError(f"{name}={v} must be a positive number")
         if self.strain is None and self.time is None:
             raise ValueError("give strain (or time, for quiescent flow)")
+        if self.strain is not None and self.time is not None:
+            raise ValueError(f"strain={self.strain} and time={self.time}: give one target, run.strain or run.time")
         self.integrator_spec()  # validates the step control
 
     def integrator_spec(self) -> IntegratorSpec:
@@ -177,6 +181,9 @@ class Scene:
     @classmethod
     def load(cls, path, overrides=()) -> "Scene":
         p = Path(path)
+        if p.is_dir():
+            raise SceneError(f"scene '{path}' is a directory; give a scene .toml file (a run directory keeps its "
+                             "scene in DIR/scene.toml; 'activesusp resume DIR' continues a run)")
         if not p.is_file():
             raise SceneError(f"scene file '{path}' does not exist")
         try:
@@ -227,8 +234,13 @@ class Scene:
 
         state = self.build_state() if state is None else state
         r = self.run
-        return Simulation(state, self.build_flow(), self.build_interactions(), integrator=r.integrator_spec(),
-                          solver=r.solver, observers=observers, skin=r.skin, max_overlap=r.max_overlap)
+        try:
+            sim = Simulation(state, self.build_flow(), self.build_interactions(), integrator=r.integrator_spec(),
+                             solver=r.solver, observers=observers, skin=r.skin, max_overlap=r.max_overlap)
+            sim.check_target(strain=r.strain, time=r.time if r.strain is None else None)
+        except ValueError as e:  # a combination the parts accept alone (the messages name the keys)
+            raise SceneError(str(e)) from None
+        return sim
 
 
 def _structure_flow(data, path):
@@ -285,6 +297,12 @@ def _coerce(value, tp, path):
     if tp is Protocol:
         if isinstance(value, bool) or not isinstance(value, (int, float, dict, Protocol)):
             raise SceneError(f"{path} must be a number or a protocol table {{of, kind, at, values}}, got {value!r}")
+        from .protocol import to_protocol
+
+        try:
+            to_protocol(value)  # checked here, so the error names the key
+        except (ValueError, TypeError) as e:
+            raise SceneError(f"{path}: {e}") from None
         return value
     return value
 
@@ -305,8 +323,22 @@ def structure(cls, data, path: str):
     try:
         return cls(**kwargs)
     except (ValueError, TypeError) as e:
-        msg = str(e)
-        raise SceneError(f"{path}: {msg}") from None
+        raise SceneError(_field_error(e, path, fields)) from None
+
+
+def _field_error(e: Exception, path: str, fields=()) -> str:
+    """One readable line for a spec's validation error: attrs' own validators (``in_``) carry
+    (message, Attribute, options, value) in their args; our messages may already name the
+    table (no doubled prefix)."""
+    if len(e.args) == 4 and isinstance(e.args[1], attrs.Attribute):
+        _, att, options, value = e.args
+        return f"{path}.{att.name}={value!r} must be one of {', '.join(repr(o) for o in options)}"
+    msg = str(e)
+    if msg.startswith((f"{path}:", f"{path}.")):
+        return msg
+    if any(msg.startswith(f"{name}=") for name in fields):  # "radii=[nan] must be ..." names its field
+        return f"{path}.{msg}"
+    return f"{path}: {msg}"
 
 
 def _plain(v):

@@ -33,6 +33,22 @@ class SimulationError(RuntimeError):
 
 
 @attrs.define(eq=False)
+class RunTerminated(Exception):
+    """SIGTERM ended :meth:`Simulation.run` (after the current step; the observers wrote a
+    valid trajectory and a checkpoint). SIGINT raises KeyboardInterrupt the same way. A batch
+    script that runs several simulations stops at the first, as it would without the handler."""
+
+    def __init__(self, signum: int = signal.SIGTERM):
+        super().__init__(f"terminated by signal {signum} (SIGTERM); the state at the stop is saved")
+        self.signum = signum
+
+
+#: a run whose target clock (strain or time) has not moved for this many consecutive steps
+#: stops with a diagnostic (kind "stalled") instead of looping forever
+STALL_STEPS = 10_000
+
+
+@attrs.define(eq=False)
 class StepContext:
     """Geometry and flow at one instant, shared by every interaction in a step.
 
@@ -515,17 +531,18 @@ class Simulation:
 
         The last step is shortened so the run ends exactly at ``strain`` (or ``time``).
         SIGINT/SIGTERM end the run after the current step; observers then write a valid
-        trajectory and a checkpoint (``status`` "interrupted").
+        trajectory and a checkpoint (``status`` "interrupted") and ``run`` raises
+        KeyboardInterrupt (SIGINT) or :class:`RunTerminated` (SIGTERM), so a script stops.
+        A target the clock cannot reach is refused before the first step
+        (:meth:`check_target`); a clock that stops advancing for ``STALL_STEPS`` steps stops the
+        run with a SimulationError (kind "stalled").
         """
-        if strain is None and time is None and steps is None:
-            raise ValueError("give run(strain=...), run(time=...) or run(steps=...)")
-        if strain is not None and self.flow.strain_increment(1.0, 1.0) == 0.0:
-            raise ValueError("run.strain is meaningless without flow (quiescent): give run.time")
+        self.check_target(strain, time, steps)
         start_step = self.state.step
         status = "completed"
         self._stop_requested = None
         old_handlers = self._install_signal_handlers()
-        t0 = _time.perf_counter()
+        t0 = self._run_t0 = _time.perf_counter()
         strain0 = self.state.strain
         try:
             for obs in self.observers:
@@ -538,10 +555,22 @@ class Simulation:
 
                 if ineligible(self) is not None:  # the integrator, solver or flow was changed
                     fused = None
+            clock = None if steps is not None else ("strain" if strain is not None else "time")
+            last_clock, last_move = (getattr(self.state, clock) if clock else None), self.state.step
             while not self._target_reached(strain, time, steps, start_step):
                 if self._stop_requested is not None:
                     status = "interrupted"
                     break
+                if clock is not None:
+                    now = getattr(self.state, clock)
+                    if now != last_clock:
+                        last_clock, last_move = now, self.state.step
+                    elif self.state.step - last_move >= STALL_STEPS:
+                        raise SimulationError(
+                            f"step {self.state.step} ({clock} {now:.6g}): the {clock} has not advanced for "
+                            f"{STALL_STEPS} steps (flow rate {self.rate:g}); the target {clock} "
+                            f"{strain if clock == 'strain' else time:g} cannot be reached: check the flow's rate "
+                            "(protocols) or give run.time", step=self.state.step, kind="stalled")
                 if fused is not None and not generic_next:
                     budget = fused.chunk
                     if steps is not None:
@@ -564,12 +593,44 @@ class Simulation:
             raise
         finally:
             self.wall_time += _time.perf_counter() - t0
+            self._run_t0 = None
             self.last_run_strain = self.state.strain - strain0
             self._restore_signal_handlers(old_handlers)
             for obs in self.observers:
                 obs.finish(self, status)
             self.status = status
+        if status == "interrupted":  # saved: now stop the caller too
+            if self._stop_requested == signal.SIGINT:
+                raise KeyboardInterrupt
+            raise RunTerminated(self._stop_requested)
         return self
+
+    def check_target(self, strain: float | None = None, time: float | None = None, steps: int | None = None) -> None:
+        """Refuse, before any step, a target the clock cannot reach (ValueError naming the
+        key): none or more than one of strain/time/steps, a value that is not a finite number
+        (steps: a non-negative integer), a target behind the current clock, a strain target in
+        a flow whose strain never advances (quiescent, or a constant rate of 0)."""
+        given = {k: v for k, v in (("strain", strain), ("time", time), ("steps", steps)) if v is not None}
+        if len(given) != 1:
+            raise ValueError("give exactly one of run(strain=...), run(time=...) or run(steps=...)"
+                             + (f"; got {', '.join(given)}" if given else ""))
+        (key, v), = given.items()
+        if key == "steps":
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+                raise ValueError(f"run.steps={v!r} must be a non-negative integer")
+            return
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v):
+            raise ValueError(f"run.{key}={v!r} must be a finite number")
+        now = self.state.strain if key == "strain" else self.state.time
+        if v < now - 1e-12 * max(1.0, abs(now)):
+            raise ValueError(f"run.{key}={v:g} is behind the simulation, which is at {key} {now:g}: give a larger target")
+        if key == "strain":
+            rate = getattr(self.flow.spec, "rate", None)
+            still = self.flow.strain_increment(1.0, 1.0) == 0.0 or (
+                isinstance(rate, Protocol) and rate.is_constant and rate(0.0, 0.0) == 0.0)
+            if still and v > now:
+                raise ValueError(f"run.strain={v:g}: the strain never advances in flow '{self.flow.name}' "
+                                 "(rate 0): give run.time instead, or a non-zero flow.rate")
 
     def _install_signal_handlers(self):
         def handler(signum, frame):
@@ -586,6 +647,12 @@ class Simulation:
     def _restore_signal_handlers(self, old):
         for sig, h in old.items():
             signal.signal(sig, h)
+
+    @property
+    def elapsed_wall_time(self) -> float:
+        """Wall time of all runs so far, the one in progress included."""
+        t0 = getattr(self, "_run_t0", None)
+        return self.wall_time + (_time.perf_counter() - t0 if t0 is not None else 0.0)
 
     @property
     def seconds_per_strain(self) -> float:

@@ -130,6 +130,8 @@ class State:
         """
         if packing not in PACKINGS:
             raise ConfigurationError(f"system.packing={packing!r} is not one of {', '.join(PACKINGS)}")
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+            raise ConfigurationError(f"system.n={n!r} must be an integer number of particles")
         n = int(n)
         if n < 1:
             raise ConfigurationError(f"system.n={n} must be a positive integer")

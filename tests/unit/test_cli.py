@@ -30,7 +30,7 @@ def _files(d):
     "extra, message",
     [
         (["--set", "interactions.bogus={}"], "unknown interaction 'bogus'"),
-        (["--set", "system.phi=0.9"], "system: phi=0.9 is not below random close packing"),
+        (["--set", "system.phi=0.9"], "system.phi=0.9 is not below random close packing"),
         (["--set", "system.n=abc"], "system.n must be an integer"),
         (["--set", "flow.rate='fast'"], "flow.rate must be a number"),
         (["--set", "run.strain=0"], "strain=0.0 must be a positive number"),

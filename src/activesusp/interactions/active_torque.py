@@ -55,6 +55,15 @@ class ActiveTorque(Interaction):
     Spec = ActiveTorqueSpec
     rhs = True
 
+    def attach(self, sim):
+        super().attach(sim)
+        rate = getattr(sim.flow.spec, "rate", None)
+        if self.spec.torque is not None and isinstance(rate, Protocol) and rate.is_constant and rate(0.0, 0.0) == 0.0:
+            raise ValueError(
+                "interactions.active_torque.torque is relative to the flow rate (T~_A = T_A / (6 pi eta0 a^3 "
+                f"gammadot)), which is zero in flow '{sim.flow.name}': give interactions.active_torque.torque_abs "
+                "(force x a) instead")
+
     def torque_z(self, ctx) -> float:
         if self.spec.torque_abs is not None:
             return self.spec.torque_abs(ctx.strain, ctx.time, getattr(ctx, "side", "right"))

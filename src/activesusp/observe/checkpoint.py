@@ -61,15 +61,18 @@ class Checkpointer:
     returning one) is stored alongside; the observer adds ``status``, ``wall_time`` and
     ``steps_run``."""
 
-    def __init__(self, path, every: float | None, meta=None):
+    def __init__(self, path, every: float | None, meta=None, after_write=None):
         self.path = os.fspath(path)
         self.schedule = Schedule(every)
         self.meta = meta
+        self.after_write = after_write  # callable(sim) after every checkpoint (the runner's summary)
 
     def write(self, sim, status: str = "running") -> None:
         meta = dict(self.meta(sim) if callable(self.meta) else (self.meta or {}))
         meta.update(status=status, wall_time=float(sim.wall_time), steps_run=int(sim.steps_run))
         save_checkpoint(self.path, sim.state, meta)
+        if self.after_write is not None and status == "running":
+            self.after_write(sim)
 
     def start(self, sim) -> None:
         self.schedule.reset(clock(sim))

@@ -100,6 +100,15 @@ class RheologyTable:
         self._existing_header = header
         self._last_step = int(keep[-1][i]) if keep else None
 
+    def _check_columns(self, columns) -> None:
+        """Fix the columns (first row); they must be those of a table being continued."""
+        if self._existing_header is not None and self._existing_header != columns:
+            raise TableColumnsError(
+                f"{self.path}: the existing header {self._existing_header} differs from "
+                f"this run's columns {columns}; write to a new file"
+            )
+        self.columns = columns
+
     def start(self, sim) -> None:
         self._last_step = None
         self._existing_header = None
@@ -107,9 +116,13 @@ class RheologyTable:
             self._read_existing(sim.state.step)
         self._file = open(self.path, self.mode, newline="")
         self._writer = csv.writer(self._file)
+        appending = self.mode == "a"
         self.mode = "a"  # a later run() of the same simulation continues this table
         self.schedule.reset(clock(sim))
-        self.write(sim)
+        if not appending:
+            self.write(sim)
+        elif self._existing_header is not None:  # a continued table keeps its schedule (no off-grid
+            self._check_columns(list(self.row(sim)))  # row at the restart); its header is checked now
 
     def write(self, sim) -> None:
         """Write one row for the current state (once per step)."""
@@ -117,14 +130,8 @@ class RheologyTable:
             return
         row = self.row(sim)
         if self.columns is None:
-            self.columns = list(row)
-            if self._existing_header is not None:
-                if self._existing_header != self.columns:
-                    raise TableColumnsError(
-                        f"{self.path}: the existing header {self._existing_header} differs from "
-                        f"this run's columns {self.columns}; write to a new file"
-                    )
-            else:
+            self._check_columns(list(row))
+            if self._existing_header is None:
                 self._writer.writerow(self.columns)
         elif set(row) != set(self.columns):
             new = [k for k in row if k not in self.columns]

@@ -135,9 +135,11 @@ class GSDTrajectory:
         if self.mode == "a" and os.path.exists(self.path) and os.path.getsize(self.path) > 0:
             self._last_step = _drop_frames_after(self.path, sim.state.step)
         self._file = gsd.hoomd.open(self.path, self.mode)
+        appending = self.mode == "a"
         self.mode = "a"  # a later run() of the same simulation continues this file
         self.schedule.reset(clock(sim))
-        self.write(sim)
+        if not appending:  # a continued trajectory keeps its schedule: no off-grid frame at the restart
+            self.write(sim)
 
     def write(self, sim) -> None:
         """Append the current state (unless this step is already the last frame)."""
@@ -160,7 +162,8 @@ class GSDTrajectory:
         if self._file is None:
             return
         try:
-            self.write(sim)
+            if status != "interrupted":  # the end of the run, or the last good state of a failed one;
+                self.write(sim)          # an interrupted run resumes on the same schedule (checkpoint only)
         finally:
             self._file.close()
             self._file = None
