@@ -11,8 +11,9 @@ contact model, the stiffness rule, the step bound, the lubrication regularizatio
 initial packing. Runs go to ``--runs DIR`` (default ``runs/convergence``), one directory per
 run named ``{scene}_{variant}_{seed or torque}``; an interrupted run is resumed from its
 checkpoint and a completed one skipped, so the command can be repeated until all are done
-(or split across machines with ``--only``). ``report.py`` turns the directories into the
-tables of docs/convergence.md.
+(or split across machines with ``--only``); a run whose compact result is already committed
+in ``benchmarks/convergence/results/`` is skipped too, so a later session runs only what is
+missing. ``report.py`` turns the directories into the tables of docs/convergence.md.
 
     python benchmarks/convergence/run.py --list
     python benchmarks/convergence/run.py --only 'stripe_*_s1' --runs runs/convergence
@@ -29,6 +30,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
+RESULTS = Path(__file__).resolve().parent / "results"  # the committed compact results (report.py)
 SCENE = ROOT / "examples" / "demo.toml"
 FC = "interactions.frictional_contact."
 STUDY = [f"{FC}damping=relaxation_time", f"{FC}stiffness_scaling=mean_radius"]
@@ -97,9 +99,10 @@ def main(argv=None) -> int:
         d = base / name
         st = status(d)
         if args.list:
+            st = "committed" if (RESULTS / f"{name}.json").is_file() else st
             print(f"{name:28s} {st:10s} {' '.join(over)}")
             continue
-        if st == "completed":
+        if st == "completed" or (RESULTS / f"{name}.json").is_file():  # done here, or its result is committed
             continue
         if (d / "checkpoint.npz").is_file():
             cmd = ["activesusp", "resume", str(d), "--strain", str(strain_of(over)), "--quiet"]
