@@ -150,7 +150,9 @@ class Simulation:
         max_overlap: float = 0.1,
         fast_path: bool = True,
     ):
-        self.state = state
+        # a copy: the run never changes the caller's State (histories, stiffnesses, neighbour
+        # lists live in state.extra), so one State can start several simulations
+        self.state = state.copy()
         self.flow = flow
         self.interactions = list(interactions)
         self.integrator = integrator if integrator is not None else IntegratorSpec()

@@ -97,12 +97,33 @@ class Interaction:
     def log(self, ctx) -> dict[str, float]:
         return {}
 
+    #: attributes that are configuration, not state: never snapshot (see :meth:`save_state`)
+    _NOT_STATE: ClassVar[frozenset] = frozenset({"sim", "spec"})
+
     def save_state(self):
-        """Snapshot of internal state (stateful interactions; used by the predictor)."""
-        return None
+        """Snapshot of the internal state of a stateful interaction: the predictor-corrector
+        advances the state to its predicted configuration and then restores this snapshot, so
+        a step advances it exactly once. The default snapshots everything a plugin may keep: a
+        deep copy of its instance attributes (not ``sim``, ``spec``) and of its entries
+        ``state.extra["<name>.*"]``. Override both this and :meth:`restore_state` for a cheaper
+        snapshot (the contact laws keep references to arrays they never write in place)."""
+        import copy
+
+        own = {k: copy.deepcopy(v) for k, v in vars(self).items() if k not in self._NOT_STATE}
+        extra = self.sim.state.extra if self.sim is not None else {}
+        return own, {k: copy.deepcopy(v) for k, v in extra.items() if k.startswith(self.name + ".")}
 
     def restore_state(self, saved) -> None:
-        pass
+        """Put back what :meth:`save_state` returned (default: the instance attributes and the
+        ``state.extra`` entries of this interaction, replacing what the prediction changed)."""
+        own, extra = saved
+        for k in [k for k in vars(self) if k not in self._NOT_STATE and k not in own]:
+            delattr(self, k)  # made during the prediction
+        vars(self).update(own)
+        ex = self.sim.state.extra
+        for k in [k for k in ex if k.startswith(self.name + ".") and k not in extra]:
+            del ex[k]
+        ex.update(extra)
 
     def surface_speed(self, ctx) -> float:
         """The largest speed relative to the flow that this interaction alone drives a
