@@ -45,6 +45,8 @@ VARIANTS: dict[str, list[str]] = {
     # (b) stiffness: the automatic rule at 1% and 0.5% targets (default 2%), fixed k_n
     "auto1pct": [f"{FC}target_overlap=0.01", f"{FC}target_stretch=0.01"],
     "auto0.5pct": [f"{FC}target_overlap=0.005", f"{FC}target_stretch=0.005"],
+    "auto0.2pct": [f"{FC}target_overlap=0.002", f"{FC}target_stretch=0.002"],
+    "auto0.1pct": [f"{FC}target_overlap=0.001", f"{FC}target_stretch=0.001"],
     "kn1e4": [f"{FC}stiffness=fixed", f"{FC}kn=1e4"],
     "kn1e5": [f"{FC}stiffness=fixed", f"{FC}kn=1e5"],
     # (c) the step bound (default 1e-2)
