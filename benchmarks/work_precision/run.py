@@ -59,7 +59,7 @@ MS_PER_STEP = {"euler": 0.95, "pc": 1.78}
 
 
 def build_scene(integrator, bound, stiffness="fixed", n=500):
-    from activesusp.cli import demo_scene_text
+    from activesusp.scene import demo_scene_text
     from activesusp.scene import Scene
 
     over = [

@@ -46,7 +46,7 @@ _WARMUP = 0.01
 
 def scene_for(kind: str, n: int):
     """The demo scene with the interactions of ``kind`` (a name of :data:`CASES`), N = n."""
-    from .cli import demo_scene_text
+    from .scene import demo_scene_text
     from .scene import Scene
 
     names = dict(CASES)[kind]

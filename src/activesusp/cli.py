@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from importlib import resources
 from pathlib import Path
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 2, 3, 130, 143
@@ -17,10 +16,6 @@ EXIT_OK, EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 2, 
 
 def _err(msg: str) -> None:
     print(f"activesusp: error: {msg}", file=sys.stderr)
-
-
-def demo_scene_text() -> str:
-    return resources.files("activesusp").joinpath("scenes/demo.toml").read_text()
 
 
 def _run(scene, out, args) -> int:
@@ -84,7 +79,7 @@ def cmd_resume(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from .scene import Scene, SceneError
+    from .scene import Scene, SceneError, demo_scene_text
 
     overrides = list(args.set or ())
     if args.ci:

@@ -26,8 +26,8 @@ from pathlib import Path
 
 from . import __version__
 from .observe.common import json_safe
-from .scene import Scene, SceneError
-from .simulation import SimulationError
+from .errors import RunDirectoryBusy, RunFailed, SceneError, SimulationError  # noqa: F401 (re-exported)
+from .scene import Scene, load_final_state  # noqa: F401 (re-exported)
 
 RUN_FILES = ("scene.toml", "trajectory.gsd", "rheology.csv", "checkpoint.npz", "summary.json", "snapshot.png")
 
@@ -58,16 +58,6 @@ def prepare_directory(directory, overwrite: bool) -> Path:
         if not overwrite:
             raise SceneError(f"output directory '{d}' holds another run; choose another -o or pass --overwrite")
     return d
-
-
-def load_final_state(run_dir):
-    from .observe.checkpoint import load_checkpoint
-
-    p = Path(run_dir) / "checkpoint.npz"
-    if not p.is_file():
-        raise SceneError(f"system.initial='{run_dir}': no checkpoint.npz there; give a finished run directory")
-    state, _ = load_checkpoint(p)
-    return state
 
 
 def _observers(scene: Scene, d: Path, append: bool, sim, on_checkpoint=None):
@@ -130,10 +120,6 @@ def _now() -> str:
 
 # --- one writer per run directory ----------------------------------------------------------
 LOCK_FILE = ".lock"
-
-
-class RunDirectoryBusy(SceneError):
-    """Another live process writes this run directory (its lock is held)."""
 
 
 def _lock_info(fd) -> dict:
@@ -268,11 +254,6 @@ def run_scene(scene: Scene, directory, overwrite: bool = False, progress: bool |
     finally:
         if lock is not None:
             lock.__exit__(None, None, None)
-
-
-class RunFailed(RuntimeError):
-    """A run stopped by an error that is not a numerical failure (I/O, a plugin's exception);
-    summary.json has status "failed" and the cause."""
 
 
 def _run_locked(scene, d, sim, overwrite, resume, progress, quiet, previous, changes, stale):

@@ -43,8 +43,7 @@ from .plugins import UnknownPluginError, flow_registry, interaction_registry
 from .protocol import Protocol
 
 
-class SceneError(ValueError):
-    """Bad scene input; the message names the field and the fix."""
+from .errors import SceneError  # noqa: E402,F401 (re-exported)
 
 
 @attrs.frozen
@@ -223,8 +222,6 @@ class Scene:
 
         s = self.system
         if s.initial:
-            from .runner import load_final_state
-
             return load_final_state(s.initial)
         return State.random(s.n, s.phi, radii=s.radii, fractions=s.fractions or None, seed=s.seed, aspect=s.aspect,
                             packing=s.packing)
@@ -384,3 +381,20 @@ def apply_overrides(data: dict, overrides) -> dict:
             d = nxt
         d[parts[-1]] = value
     return data
+
+
+def load_final_state(run_dir):
+    from .observe.checkpoint import load_checkpoint
+
+    p = Path(run_dir) / "checkpoint.npz"
+    if not p.is_file():
+        raise SceneError(f"system.initial='{run_dir}': no checkpoint.npz there; give a finished run directory")
+    state, _ = load_checkpoint(p)
+    return state
+
+
+def demo_scene_text() -> str:
+    """The built-in demo scene (``activesusp demo``) as TOML text."""
+    from importlib import resources
+
+    return resources.files("activesusp").joinpath("scenes/demo.toml").read_text()

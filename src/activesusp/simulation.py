@@ -11,36 +11,13 @@ from typing import Sequence
 import attrs
 import numpy as np
 
+from .errors import RunTerminated, SimulationError  # noqa: F401 (re-exported)
 from .flows import Flow
 from .integrate import STIFF_DT, IntegratorSpec, translation_speed
 from ._kernels.cells import norm2 as _norm2
 from .interactions import Interaction
 from .protocol import Protocol
 from .state import State
-
-
-class SimulationError(RuntimeError):
-    """A run that cannot go on: NaN, overlap beyond bound, failed solve, step below dt_min.
-
-    The message names the step, the particles, the likely cause and the parameter to change.
-    """
-
-    def __init__(self, message: str, step: int | None = None, particles=(), kind: str = "failure"):
-        super().__init__(message)
-        self.step = step
-        self.particles = tuple(int(p) for p in particles)
-        self.kind = kind
-
-
-@attrs.define(eq=False)
-class RunTerminated(Exception):
-    """SIGTERM ended :meth:`Simulation.run` (after the current step; the observers wrote a
-    valid trajectory and a checkpoint). SIGINT raises KeyboardInterrupt the same way. A batch
-    script that runs several simulations stops at the first, as it would without the handler."""
-
-    def __init__(self, signum: int = signal.SIGTERM):
-        super().__init__(f"terminated by signal {signum} (SIGTERM); the state at the stop is saved")
-        self.signum = signum
 
 
 #: a run whose target clock (strain or time) has not moved for this many consecutive steps

@@ -20,8 +20,7 @@ from .box import Box
 PHI_RCP_2D = 0.84
 
 
-class ConfigurationError(ValueError):
-    """A configuration cannot be built as asked (the message names the fix)."""
+from .errors import ConfigurationError  # noqa: E402,F401 (re-exported)
 
 
 def _f2(a):

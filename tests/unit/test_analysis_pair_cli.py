@@ -35,7 +35,7 @@ def _main(argv):
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
-    from activesusp.cli import demo_scene_text
+    from activesusp.scene import demo_scene_text
     from activesusp.runner import run_scene
     from activesusp.scene import Scene
 

@@ -10,7 +10,8 @@ import gsd.hoomd
 import numpy as np
 import pytest
 
-from activesusp.cli import EXIT_BAD_INPUT, EXIT_OK, demo_scene_text, main
+from activesusp.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from activesusp.scene import demo_scene_text
 
 SMALL = ["--set", "system.n=40", "--set", "system.phi=0.3", "--set", "run.strain=0.2", "--quiet"]
 

@@ -8,7 +8,8 @@ import shutil
 
 import pytest
 
-from activesusp.cli import demo_scene_text, main
+from activesusp.cli import main
+from activesusp.scene import demo_scene_text
 
 SMALL = ["--set", "system.n=60", "--set", "run.strain=0.3", "--set", "output.trajectory_every=0.1"]
 

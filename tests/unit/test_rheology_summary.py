@@ -132,7 +132,7 @@ def test_odd_even_rejects_mismatched_pairs():
 
 
 def test_pair_scenes_hold_the_physical_torque():
-    from activesusp.cli import demo_scene_text
+    from activesusp.scene import demo_scene_text
     from activesusp.scene import Scene
 
     sc = Scene.from_toml(demo_scene_text()).with_overrides(["flow.rate=-0.5"])  # T~_A = 20 at rate -0.5

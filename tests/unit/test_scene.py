@@ -2,7 +2,7 @@
 
 import pytest
 
-from activesusp.cli import demo_scene_text
+from activesusp.scene import demo_scene_text
 from activesusp.protocol import Protocol
 from activesusp.scene import Scene, SceneError, parse_override
 

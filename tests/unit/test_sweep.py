@@ -5,7 +5,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from activesusp.cli import demo_scene_text, main
+from activesusp.cli import main
+from activesusp.scene import demo_scene_text
 from activesusp.scene import Scene, SceneError
 from activesusp.sweep import parse_grid, points, sweep
 

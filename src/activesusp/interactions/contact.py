@@ -17,6 +17,7 @@ import attrs
 import numpy as np
 
 from .._kernels import contact as K
+from ..errors import SimulationError
 from .._validators import non_negative as _nonneg
 from .._validators import positive as _pos
 from .._kernels.cells import norm2 as _norm2
@@ -241,8 +242,6 @@ class NormalContact(Interaction):
         if max_ov > hard:
             h = ctx_new.dist - ctx_new.radius[ctx_new.pi] - ctx_new.radius[ctx_new.pj]
             p = int(np.argmin(h / np.minimum(ctx_new.radius[ctx_new.pi], ctx_new.radius[ctx_new.pj])))
-            from ..simulation import SimulationError
-
             raise SimulationError(
                 f"step {ctx.step} (strain {ctx.strain:.6g}): overlap {max_ov:.3g} a between particles "
                 f"{int(ctx_new.pi[p])} and {int(ctx_new.pj[p])} exceeds the hard bound run.max_overlap={hard:g}; "
