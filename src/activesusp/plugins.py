@@ -29,6 +29,9 @@ class Registry:
         name = getattr(cls, "name", None)
         if not isinstance(name, str) or not name.isidentifier():
             raise TypeError(f"{cls.__name__}.name must be an identifier string, got {name!r}")
+        problems = getattr(cls, "declaration_errors", lambda: [])()
+        if problems:
+            raise TypeError("; ".join(problems))
         if name in self._items and self._items[name] is not cls:
             raise ValueError(f"{self.kind} '{name}' registered twice ({self._items[name]!r} and {cls!r})")
         self._items[name] = cls

@@ -136,6 +136,10 @@ class Simulation:
         self.observers = list(observers)
         self.skin = float(skin)
         self.max_overlap = float(max_overlap)
+        for inter in self.interactions:
+            problems = inter.declaration_errors()
+            if problems:
+                raise TypeError("; ".join(problems))
         names = [i.name for i in self.interactions]
         if len(set(names)) != len(names):
             raise ValueError(f"interactions {names} list one plugin twice")

@@ -15,7 +15,7 @@ Which solver (the measurements are in benchmarks/solvers/results.md)
 * :class:`DiagonalSolver`: drag only, ``x = rhs / diag``; no matrix is built.
 * :class:`DirectSolver`: sparse SPD factorization; backends
 
-  - ``"qdldl"`` (``pip install qdldl``, extra ``activesusp[fast]``): LDL^T with an AMD
+  - ``"qdldl"`` (``pip install qdldl``, a runtime dependency of activesusp): LDL^T with an AMD
     ordering. ``Solver.update`` reuses the ordering, the elimination tree and the
     factor's column counts (the whole symbolic analysis) and redoes only the numeric
     factorization: 5-10x faster than a first factorization (pattern + analysis +
@@ -315,7 +315,7 @@ def _import_optional(name):
     except ImportError as exc:
         raise ImportError(
             f"solver backend {name!r} needs the optional package {name!r}: "
-            f"pip install {name}   (or: pip install 'activesusp[fast]'); "
+            f"pip install {name}; "
             f"installed backends: {available_backends()}") from exc
 
 

@@ -55,3 +55,20 @@ def test_a_run_does_not_change_the_state_it_was_given():
     b = run()  # the second simulation from the same State is the first one again
     np.testing.assert_array_equal(a.state.pos, b.state.pos)
     assert a.state.extra["frictional_contact.k"].tolist() == b.state.extra["frictional_contact.k"].tolist()
+
+
+@pytest.mark.parametrize("attrs_, method, fix", [
+    ({"rhs": False}, "forces", "set rhs = True"),
+    ({"pairwise": False}, "pair_forces", "set pairwise = True"),
+    ({"stateful": False}, "advance", "set stateful = True"),
+    ({}, "resistance", "set one_body_resistance or pair_resistance = True"),
+])
+def test_a_plugin_that_would_silently_do_nothing_is_refused(attrs_, method, fix):
+    from activesusp.plugins import Registry
+
+    body = {"name": "quiet", method: lambda self, *a: None, **attrs_}
+    cls = type("Quiet", (Interaction,), body)
+    with pytest.raises(TypeError, match=f"Quiet defines {method}\\(\\).*{fix}"):
+        Registry("interaction", Interaction).add(cls)
+    with pytest.raises(TypeError, match=fix):
+        Simulation(State.random(20, 0.3, seed=1), SimpleShear(rate=1.0), [StokesDrag(), cls()])

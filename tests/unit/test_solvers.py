@@ -204,7 +204,7 @@ def test_residual_check_raises_with_diagnostics():
 
 def test_missing_optional_backend_names_the_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "qdldl", None)  # import qdldl -> ImportError
-    with pytest.raises(ImportError, match=r"pip install qdldl.*activesusp\[fast\]"):
+    with pytest.raises(ImportError, match=r"pip install qdldl; installed backends"):
         DirectSolver("qdldl")
     assert "qdldl" not in available_backends()
     with pytest.raises(ValueError, match="unknown backend"):

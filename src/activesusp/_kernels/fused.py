@@ -23,7 +23,7 @@ each exceptional case is handled (and diagnosed) in exactly one place:
     target, the step falls under dt_min, a predicted step is rejected (the generic step
     retries it shorter), an overlap beyond the hard bound, any non-finite value.
 
-The plain NumPy reference is the generic path itself (``Simulation(..., fused=False)``);
+The plain NumPy reference is the generic path itself (``Simulation(..., fast_path=False)``);
 ``tests/kernels/test_fused.py`` compares the two step by step.
 
 Return codes of :func:`pc_steps` (``out_i[2]``): 0 the step budget ``max_steps`` is used up,

@@ -61,6 +61,28 @@ class Interaction:
     def __repr__(self):
         return f"{type(self).__name__}({self.spec!r})"
 
+    #: method -> (the declarations of which one must be True for the core to call it, the fix)
+    _CALLED_IF = {
+        "forces": (("rhs",), "set rhs = True, or its forces are never added"),
+        "resistance": (("one_body_resistance", "pair_resistance"),
+                       "set one_body_resistance or pair_resistance = True, or its blocks are never added"),
+        "pair_forces": (("pairwise",), "set pairwise = True, or it is given no pairs"),
+        "cutoff": (("pairwise",), "set pairwise = True, or it is given no pairs"),
+        "advance": (("stateful",), "set stateful = True, or its state is never advanced"),
+        "advance_corrected": (("stateful",), "set stateful = True, or its state is never advanced"),
+    }
+
+    @classmethod
+    def declaration_errors(cls) -> list[str]:
+        """What this class defines but the core would never call, given its declarations (a
+        plugin that silently does nothing): checked when it is registered and when a
+        Simulation is built with it."""
+        out = []
+        for meth, (flags, fix) in cls._CALLED_IF.items():
+            if getattr(cls, meth) is not getattr(Interaction, meth) and not any(getattr(cls, f) for f in flags):
+                out.append(f"{cls.__name__} defines {meth}() but declares {' and '.join(f + ' = False' for f in flags)}: {fix}")
+        return out
+
     # life cycle --------------------------------------------------------------------------
     def attach(self, sim) -> None:
         """Bind to a simulation (allocate arrays for the kernels)."""
