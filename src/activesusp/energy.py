@@ -40,22 +40,23 @@ right side is (docs/energy.md, section 5)::
 residual is round-off, or ``P_other_absorbed``.) The energy-conjugate antisymmetric stress
 (zero torque part) is ``-(N/2V) eps . T_A`` plus the overlap couples.
 
-Interactions are recognised by class (``StokesDrag``, ``Lubrication``, ``NormalContact`` and
-its subclass ``FrictionalContact``, ``ActiveTorque``) or, failing that, by name. Any other
-pairwise plugin enters through ``pair_forces(ctx, delta)`` only: its flow term
-``F_ij . L r_ij`` is in ``P_flow``, it is assumed to exert no torques, and its dissipation and
-stored energy are unknown; the power it absorbs, ``sum F_ij . (U_j - U_i)``, is reported as
-``P_other_absorbed`` (so ``residual = P_other_absorbed`` up to round-off). Other one-body
-interactions (neither drag nor active torque) are not accounted for.
+Every interaction reports its own terms through the hook ``Interaction.power(pk)`` (``pk`` a
+:class:`PowerKinematics` of the instant): drag ``D_drag``, the active torque ``P_active``,
+lubrication ``P_flow`` (lever rho), ``D_lubrication`` and its lever mismatch, the contact laws
+``P_flow``, ``D_dashpot``, ``D_slip``, ``dEdt_elastic`` and their counts. A third-party pairwise
+plugin gets the default: its flow term ``F_ij . L r_ij`` in ``P_flow`` (no torques assumed),
+and the power it absorbs, ``sum F_ij . (U_j - U_i)``, in ``dEdt_elastic`` when it declares
+``conservative = True`` (a pair potential: that is the rate of its stored ``energy(ctx)``), else
+in ``P_other_absorbed`` (so ``residual = P_other_absorbed`` up to round-off). One-body plugins
+other than drag and torque report nothing unless they override ``power``.
 """
 
 from __future__ import annotations
 
-import math
+import dataclasses
 
 import numpy as np
 
-from ._kernels import contact as KC
 from .stress import _volume, stress_contributions
 from .units import ETA0, rotational_drag, translational_drag
 
@@ -64,31 +65,39 @@ __all__ = ["power_balance", "elastic_energy", "KEYS"]
 KEYS = ("P_flow", "P_active", "D_drag", "D_lubrication", "D_dashpot", "D_slip", "dEdt_elastic",
         "residual", "residual_rel", "P_study", "study_mismatch_rel")
 
-#: a contact is at the Coulomb cap when k_t |xi| >= mu k_n |h| (1 - CAP_RTOL); the stored
-#: stretch is rescaled exactly onto the cap (``advance_stretch``), so this only absorbs
-#: round-off in |xi|
-CAP_RTOL = 1e-9
-
 _TINY = 1e-300
 
 
-def _kind(inter) -> str:
-    from .interactions import ActiveTorque, Lubrication, NormalContact, StokesDrag
+@dataclasses.dataclass
+class PowerKinematics:
+    """What every interaction's ``power`` hook needs at one instant: the context and solved
+    velocities, L, Omega_inf, E = sym(L), the pair frames ``n``, ``t`` (P, 2), ``du = U_j - U_i``
+    (P, 2) for the image of j nearest to i, the spins ``om_i``, ``om_j`` (P,) and the contact
+    lever ``rho = (a_i + a_j) n`` (P, 2)."""
 
-    if isinstance(inter, StokesDrag):
-        return "stokes_drag"
-    if isinstance(inter, Lubrication):
-        return "lubrication"
-    if isinstance(inter, NormalContact):
-        return "contact"
-    if isinstance(inter, ActiveTorque):
-        return "active_torque"
-    name = getattr(inter, "name", "")
-    if name in ("normal_contact", "frictional_contact"):
-        return "contact"
-    if name in ("stokes_drag", "lubrication", "active_torque"):
-        return name
-    return "other"
+    ctx: object
+    delta: np.ndarray
+    L: np.ndarray
+    om: float
+    e: np.ndarray
+    n: np.ndarray
+    t: np.ndarray
+    du: np.ndarray
+    om_i: np.ndarray
+    om_j: np.ndarray
+    lever: np.ndarray
+
+    @classmethod
+    def of(cls, ctx, delta) -> "PowerKinematics":
+        L = np.asarray(ctx.L, dtype=np.float64)
+        n, t, du, om_i, om_j = _pair_kinematics(ctx, delta)
+        a = ctx.radius
+        return cls(ctx=ctx, delta=delta, L=L, om=ctx.omega_inf, e=0.5 * (L + L.T), n=n, t=t, du=du, om_i=om_i,
+                   om_j=om_j, lever=(a[ctx.pi] + a[ctx.pj])[:, None] * n)
+
+    def flow_terms(self, lever, f, tq):
+        """Per pair ``F_ij . (L lever) - Omega_inf (T_i + T_j)``."""
+        return _flow_terms(self.L, self.om, lever, f, tq)
 
 
 def _pair_kinematics(ctx, delta):
@@ -107,54 +116,8 @@ def _flow_terms(L, omega_inf, lever, f, t):
 
 
 def elastic_energy(sim, ctx) -> float:
-    """Energy stored in the contact springs of every contact interaction at ``ctx``."""
-    return float(sum(inter.energy(ctx) for inter in sim.interactions if _kind(inter) == "contact"))
-
-
-def _contact_rates(inter, ctx, delta, n, t, du, om_i, om_j):
-    """(dE_el/dt, D_slip, n_sliding, n_at_cap, n_contacts) of one contact interaction.
-
-    Normal spring: d(k_n h^2/2)/dt = k_n h u_n (dh/dt = u_n exactly).
-    Tangential spring: the power it absorbs is k_t xi . U_rel with U_rel the relative velocity
-    of the contact points (= u_t t + u_n n; xi is kept perpendicular to n, so this is
-    k_t xi_t u_t up to round-off). Sticking: d xi/dt = u_t t + xi_t dt/dt, hence
-    dE_t/dt = k_t xi_t u_t. At the cap |xi| = mu k_n |h| / k_t, if the sticking rate of |xi|,
-    v_stick = sign(xi_t) u_t, exceeds the rate of the cap, v_cap = -mu k_n u_n / k_t, the
-    contact slides: dE_t/dt = k_t |xi| v_cap and D_slip = k_t |xi| (v_stick - v_cap) > 0.
-    """
-    a = ctx.radius
-    ai, aj = a[ctx.pi], a[ctx.pj]
-    h = ctx.dist - ai - aj
-    c = h < 0.0
-    kn, kt = inter.kn, inter.kt
-    if getattr(inter, "scaled", False):  # the pair constants k abar (stiffness_scaling)
-        kn, kt = kn * 0.5 * (ai + aj), kt * 0.5 * (ai + aj)
-    un = np.einsum("pa,pa->p", n, du)
-    ut = np.einsum("pa,pa->p", t, du) - ai * om_i - aj * om_j
-    dedt = float(np.sum((kn * h * un)[c]))
-    n_c = int(np.count_nonzero(c))
-    if not getattr(inter, "frictional", False) or inter.kt == 0.0:
-        return dedt, 0.0, 0, 0, n_c
-    xi = inter.stretch(ctx)
-    xin = np.einsum("pa,pa->p", xi, n)
-    xit = np.einsum("pa,pa->p", xi, t)
-    p_t = kt * (xin * un + xit * ut)  # power absorbed by the tangential spring
-    slip = np.zeros_like(p_t)
-    mu = float(inter.spec.mu)
-    n_cap = n_slide = 0
-    if math.isfinite(mu):
-        mag = np.hypot(xi[:, 0], xi[:, 1])
-        cap = mu * kn * (-h)
-        at_cap = c & (mag > 0.0) & (kt * mag >= cap * (1.0 - CAP_RTOL))
-        sgn = np.where(xit >= 0.0, 1.0, -1.0)
-        v_stick = sgn * ut
-        v_cap = -mu * kn * un / kt
-        sliding = at_cap & (v_stick > v_cap)
-        slip[sliding] = (kt * np.abs(xit) * (v_stick - v_cap))[sliding]
-        n_cap, n_slide = int(np.count_nonzero(at_cap)), int(np.count_nonzero(sliding))
-    d_slip = float(np.sum(slip[c]))
-    dedt += float(np.sum(p_t[c])) - d_slip
-    return dedt, d_slip, n_slide, n_cap, n_c
+    """Energy stored in every interaction that stores energy (``energy(ctx)`` not None) at ``ctx``."""
+    return float(sum(e for e in (inter.energy(ctx) for inter in sim.interactions) if e is not None))
 
 
 def power_balance(sim, ctx, delta, sig: dict | None = None) -> dict:
@@ -178,56 +141,21 @@ def power_balance(sim, ctx, delta, sig: dict | None = None) -> dict:
     L = np.asarray(ctx.L, dtype=np.float64)
     om = ctx.omega_inf
     V = _volume(ctx)
-    n, t, du, om_i, om_j = _pair_kinematics(ctx, delta)
-    dist_lever = (a[ctx.pi] + a[ctx.pj])[:, None] * n
-
+    pk = PowerKinematics.of(ctx, delta)
+    e = pk.e
     out = dict.fromkeys(("P_flow", "P_flow_virial", "P_active", "D_drag", "D_lubrication", "D_dashpot",
                          "D_slip", "dEdt_elastic", "P_other_absorbed", "E_elastic"), 0.0)
     out.update(n_contacts=0, n_at_cap=0, n_sliding=0)
-    drag = any(_kind(i) == "stokes_drag" for i in sim.interactions)
-    if drag:
-        out["D_drag"] = float(np.sum(translational_drag(a) * (d[:, 0] ** 2 + d[:, 1] ** 2)
-                                     + rotational_drag(a) * d[:, 2] ** 2))
-    t_a = 0.0
-    e = 0.5 * (L + L.T)
     lever_e = overlap_couple = 0.0
     for inter in sim.interactions:
-        kind = _kind(inter)
-        if kind == "active_torque":
-            t_a = float(inter.torque_z(ctx))
-            out["P_active"] = t_a * float(np.sum(d[:, 2]))
-        elif kind == "lubrication":
-            f, tq = inter.pair_forces_and_torques(ctx, delta)
-            out["P_flow"] += float(np.sum(_flow_terms(L, om, dist_lever, f, tq)))
-            out["P_flow_virial"] += float(np.sum(_flow_terms(L, om, ctx.rij, f, tq)))
-            out["D_lubrication"] += inter.dissipation(ctx, delta)
-            if getattr(inter.spec, "stress", "virial") != "stresslet":
-                # the symmetrized virial couples d F.E n; the exact flow term is s F.E n
-                lever_e += float(np.sum((ctx.dist - (a[ctx.pi] + a[ctx.pj]))
-                                        * np.einsum("pa,pa->p", f, n @ e.T)))
-        elif kind == "contact":
-            f, tq = inter.pair_forces_and_torques(ctx, delta)
-            w = float(np.sum(_flow_terms(L, om, ctx.rij, f, tq)))
-            out["P_flow"] += w
-            out["P_flow_virial"] += w
-            out["D_dashpot"] += inter.dissipation(ctx, delta)
-            h = ctx.dist - a[ctx.pi] - a[ctx.pj]
-            overlap_couple += float(np.sum(np.where(h < 0.0, h, 0.0) * np.einsum("pa,pa->p", t, f)))
-            dedt, dslip, ns, ncap, nc = _contact_rates(inter, ctx, delta, n, t, du, om_i, om_j)
-            out["dEdt_elastic"] += dedt
-            out["D_slip"] += dslip
-            out["n_sliding"] += ns
-            out["n_at_cap"] += ncap
-            out["n_contacts"] += nc
-            out["E_elastic"] += inter.energy(ctx)
-        elif kind == "other" and getattr(inter, "pairwise", False):
-            f = inter.pair_forces(ctx, delta)
-            if f is None:
-                continue
-            w = float(np.sum(np.einsum("pa,pa->p", f, ctx.rij @ L.T)))
-            out["P_flow"] += w
-            out["P_flow_virial"] += w
-            out["P_other_absorbed"] += float(np.sum(np.einsum("pa,pa->p", f, du)))
+        for k, v in inter.power(pk).items():
+            if k == "lever_mismatch":
+                lever_e += v
+            elif k == "overlap_couple":
+                overlap_couple += v
+            else:
+                out[k] += v
+    t_a = float(sum(inter.torque_z(ctx) for inter in sim.interactions))
     out["lubrication_lever"] = out["P_flow_virial"] - out["P_flow"]
 
     inputs = out["P_flow"] + out["P_active"]

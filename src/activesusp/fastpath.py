@@ -29,19 +29,23 @@ from ._kernels.assembly import diagonal_solve
 from .box import Box
 
 
-def _kinds():
+def _flows():
     from .flows.quiescent import Quiescent
     from .flows.simple_shear import SimpleShear
-    from .interactions import ActiveTorque, FrictionalContact, NormalContact, StokesDrag
 
-    return (SimpleShear, Quiescent), (StokesDrag, ActiveTorque), (NormalContact, FrictionalContact)
+    return SimpleShear, Quiescent
+
+
+def _roles(sim) -> list:
+    """Each interaction's answer to ``fused_kernel()``: which part of the compiled loop it is."""
+    return [i.fused_kernel() for i in sim.interactions]
 
 
 def ineligible(sim) -> str | None:
     """Why ``sim`` cannot take the fused step (None: it can)."""
     from .solve import DiagonalSolver
 
-    flows, one_body, contacts = _kinds()
+    flows = _flows()
     if sim.integrator.integrator != "pc":
         return "the fused step is the predictor-corrector's (run.integrator = 'pc')"
     if type(sim.flow) not in flows:
@@ -52,12 +56,12 @@ def ineligible(sim) -> str | None:
         return "the solve is not diagonal"
     if sim.neighbors is None:
         return "no pair interaction"
-    cont = [i for i in sim.interactions if type(i) in contacts]
-    others = [i for i in sim.interactions if type(i) not in contacts]
+    roles = _roles(sim)
+    cont = [i for i, r in zip(sim.interactions, roles) if r == "contact"]
     if len(cont) != 1:
         return "not exactly one contact interaction"
-    if any(type(i) not in one_body for i in others):
-        return "an interaction other than stokes_drag, active_torque and one contact"
+    if any(r not in ("drag", "torque", "contact") for r in roles):
+        return "an interaction other than stokes_drag, active_torque and one contact (no compiled kernel)"
     c = cont[0]
     if c.spec.gamma_n != 0.0 or getattr(c.spec, "gamma_t", 0.0) != 0.0:
         return "contact dashpots"
@@ -78,8 +82,7 @@ class FusedContactSteps:
 
     def __init__(self, sim):
         self.sim = sim
-        _, _, contacts = _kinds()
-        self.contact = next(i for i in sim.interactions if type(i) in contacts)
+        self.contact = next(i for i, r in zip(sim.interactions, _roles(sim)) if r == "contact")
         self.frictional = bool(self.contact.frictional)
         self.quiescent = sim.flow.strain_increment(1.0, 1.0) == 0.0
         self.chunk = int(min(2000, max(10, 2_000_000 // max(sim.state.n, 1))))

@@ -58,7 +58,7 @@ def stress_contributions(sim, ctx, delta) -> dict[str, np.ndarray]:
     for inter in sim.interactions:
         if not inter.pairwise:
             continue
-        total = getattr(inter, "stress_sum", lambda c, d: None)(ctx, delta)
+        total = inter.stress_sum(ctx, delta)
         if total is None:
             f = inter.pair_forces(ctx, delta)
             if f is None:
@@ -75,11 +75,8 @@ def stress_contributions(sim, ctx, delta) -> dict[str, np.ndarray]:
 
 
 def _active_torque_total(sim, ctx) -> float:
-    """sum_i T_A,z over the particles (0 without an active torque)."""
-    for inter in sim.interactions:
-        if hasattr(inter, "torque_z"):
-            return inter.torque_z(ctx) * ctx.n
-    return 0.0
+    """sum_i T_A,z over the particles: every interaction's body torque (``torque_z``)."""
+    return float(sum(inter.torque_z(ctx) for inter in sim.interactions)) * ctx.n
 
 
 def measures(sim, ctx, delta, sig: dict | None = None) -> dict[str, float]:

@@ -8,7 +8,8 @@ import pytest
 from activesusp.plugins import flow_registry, interaction_registry
 from activesusp.scene import OutputSpec, RunSpec, SystemSpec
 
-DOC = (Path(__file__).resolve().parents[2] / "docs" / "scenes.md").read_text()
+ROOT = Path(__file__).resolve().parents[2]
+DOC = (ROOT / "docs" / "scenes.md").read_text()
 
 
 def _section(title):
@@ -38,3 +39,16 @@ def test_builtin_interactions_documented():
 def test_flows_documented():
     for name in flow_registry().names():
         assert f"`{name}`" in _section("## `[flow]`")
+
+
+def test_every_interaction_hook_is_in_the_plugin_table():
+    """docs/plugins.md lists every hook the core may call on an Interaction (and nothing else)."""
+    import re
+
+    from activesusp.interactions import Interaction
+
+    text = (ROOT / "docs" / "plugins.md").read_text()
+    rows = re.findall(r"^\| `([a-z_]+)\(", text, flags=re.M) + re.findall(r"/ `([a-z_]+)\(", text)
+    hooks = {n for n, v in vars(Interaction).items() if callable(v) and not n.startswith("_") and n != "Spec"}
+    hooks |= {"declaration_errors"}
+    assert hooks == set(rows), (hooks - set(rows), set(rows) - hooks)

@@ -13,16 +13,19 @@ import numpy as np
 import pytest
 
 from activesusp import ActiveTorque, Box, Quiescent, SimpleShear, State
+from activesusp.interactions import Interaction
 from activesusp.observe import (
     Checkpointer, GSDTrajectory, ProgressBar, RheologyTable, Schedule, TableColumnsError,
     load_checkpoint, omega0, omega_scale, save_checkpoint,
 )
 
 
-class LogInter:
-    """A stand-in interaction with a log and (optionally) contacts."""
+class LogInter(Interaction):
+    """A stand-in interaction with a log and (optionally) contacts (the other hooks: the
+    Interaction defaults)."""
 
     def __init__(self, name, logs=None, bonds=None):
+        super().__init__()
         self.name = name
         self._logs = logs or {}
         if bonds is not None:

@@ -36,9 +36,9 @@ import numpy as np
 import pytest
 
 from activesusp import ActiveTorque, SimpleShear, Simulation, State, StokesDrag
-from activesusp.energy import KEYS, elastic_energy, power_balance
+from activesusp.energy import KEYS, PowerKinematics, elastic_energy, power_balance
 from activesusp.integrate import IntegratorSpec
-from activesusp.interactions import FrictionalContact, Lubrication, NormalContact
+from activesusp.interactions import FrictionalContact, Interaction, Lubrication, NormalContact
 
 EPS = np.finfo(np.float64).eps
 RES_TOL = 1000.0
@@ -224,3 +224,56 @@ def test_pair_plugin_without_torques_enters_through_its_absorbed_power():
     tol = RES_TOL * EPS * pb["scale"]
     assert abs(pb["P_other_absorbed"]) > RESOLVED * tol
     assert pb["residual"] == pytest.approx(pb["P_other_absorbed"], abs=tol)
+
+
+class _SoftRepulsion(Interaction):
+    """A conservative pair potential written from docs/plugins.md: E = k/2 sum (s - d)^2 for d < s
+    (s = a_i + a_j + 0.2), F_ij = -k (s - d) n on i, declared ``conservative`` with its ``energy``."""
+
+    name = "soft_repulsion"
+    pairwise = True
+    rhs = True
+    conservative = True
+    k = 50.0
+
+    def cutoff(self, radius):
+        return 2.0 * float(radius.max()) + 0.2
+
+    def _f(self, ctx):
+        a = ctx.radius
+        s = a[ctx.pi] + a[ctx.pj] + 0.2
+        ov = np.maximum(s - ctx.dist, 0.0)
+        return -(self.k * ov)[:, None] * ctx.rij / ctx.dist[:, None], ov
+
+    def forces(self, ctx, F, T):
+        f, _ = self._f(ctx)
+        np.add.at(F, ctx.pi, f)
+        np.add.at(F, ctx.pj, -f)
+
+    def pair_forces(self, ctx, delta):
+        return self._f(ctx)[0]
+
+    def energy(self, ctx):
+        return 0.5 * self.k * float(np.sum(self._f(ctx)[1] ** 2))
+
+
+def test_a_conservative_plugin_closes_the_balance_through_its_energy():
+    """Declared conservative, a pair potential's absorbed power is the rate of its energy: the
+    balance closes to round-off with the plugin in dEdt_elastic, and that rate matches a finite
+    difference of its energy along the trajectory."""
+    soft = _SoftRepulsion()
+    sim = Simulation(State.random(64, 0.5, seed=2), SimpleShear(rate=1.0),
+                     [StokesDrag(), Lubrication(), soft, ActiveTorque(torque=20.0)],
+                     integrator=IntegratorSpec(integrator="euler", dt=1e-6))
+    sim.run(steps=50)
+    ctx, delta = sim.instantaneous()
+    pb = power_balance(sim, ctx, delta)
+    tol = RES_TOL * EPS * pb["scale"]
+    assert pb["P_other_absorbed"] == 0.0
+    assert abs(pb["residual"]) <= tol
+    rate = soft.power(PowerKinematics.of(ctx, delta))["dEdt_elastic"]
+    assert abs(rate) > RESOLVED * tol
+    e0 = soft.energy(ctx)
+    sim.run(steps=1)
+    fd = (soft.energy(sim.context(refresh_pairs=False)) - e0) / 1e-6
+    assert fd == pytest.approx(rate, rel=1e-3)

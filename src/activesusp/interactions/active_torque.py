@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import attrs
+import numpy as np
 
 from ..protocol import Protocol, to_protocol
 from ..units import rotational_drag, torque_from_relative
@@ -76,6 +77,13 @@ class ActiveTorque(Interaction):
 
     def forces(self, ctx, F, T):
         T += self.torque_z(ctx)
+
+    def fused_kernel(self):
+        return "torque" if type(self) is ActiveTorque else None
+
+    def power(self, pk):
+        """``P_active = T_A sum_k (Omega_k - Omega_inf)``."""
+        return {"P_active": self.torque_z(pk.ctx) * float(np.sum(pk.delta.reshape(-1, 3)[:, 2]))}
 
     def surface_speed(self, ctx) -> float:
         """|T_A| / (8 pi eta0 a_min^2): the surface speed of the smallest free rotor."""

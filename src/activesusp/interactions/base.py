@@ -169,6 +169,55 @@ class Interaction:
         acts only on pairs with a gap, as in LF_DEM."""
         return False
 
+    #: a pair potential: the power its pair forces absorb is the rate of its ``energy(ctx)``
+    conservative: ClassVar[bool] = False
+
+    def torque_z(self, ctx) -> float:
+        """The body torque T_z (force x a) this interaction applies to every particle (the
+        active torque; 0 = none): the stress's antisymmetric part and Omega_0 use the sum."""
+        return 0.0
+
+    def stress_sum(self, ctx, delta: np.ndarray) -> np.ndarray | None:
+        """This interaction's sum of pair stresslets (2x2) when it has its own stress form;
+        None: the stress takes the symmetrized virial of :meth:`pair_forces`."""
+        return None
+
+    def bonds(self, sim):
+        """Bonds to draw and store in the trajectory, ``(pi, pj, |F_n|, |F_t|)``, or None."""
+        return None
+
+    def energy(self, ctx) -> float | None:
+        """Energy stored in this interaction at ``ctx`` (springs, a pair potential); None: none."""
+        return None
+
+    def power(self, pk) -> dict:
+        """This interaction's terms of the power balance (:mod:`activesusp.energy`; ``pk`` a
+        :class:`~activesusp.energy.PowerKinematics`): a dict with any of the keys ``P_flow``,
+        ``P_flow_virial``, ``P_active``, ``D_drag``, ``D_lubrication``, ``D_dashpot``,
+        ``D_slip``, ``dEdt_elastic``, ``E_elastic``, ``P_other_absorbed`` and counts. The
+        default, for a pairwise plugin: the flow term ``sum F_ij . L r_ij`` of its
+        :meth:`pair_forces` (no torques) and the power they absorb, ``sum F_ij . (U_j - U_i)``,
+        as ``dEdt_elastic`` if ``conservative`` (with :meth:`energy`) else as
+        ``P_other_absorbed``."""
+        if not self.pairwise:
+            return {}
+        f = self.pair_forces(pk.ctx, pk.delta)
+        if f is None:
+            return {}
+        w = float(np.sum(np.einsum("pa,pa->p", f, pk.ctx.rij @ pk.L.T)))
+        absorbed = float(np.sum(np.einsum("pa,pa->p", f, pk.du)))
+        out = {"P_flow": w, "P_flow_virial": w, ("dEdt_elastic" if self.conservative else "P_other_absorbed"): absorbed}
+        if self.conservative and self.energy(pk.ctx) is not None:
+            out["E_elastic"] = float(self.energy(pk.ctx))
+        return out
+
+    def fused_kernel(self) -> str | None:
+        """Which part of the compiled contact loop (``activesusp.fastpath``) computes exactly
+        this interaction: "drag", "torque" or "contact"; None (default): none, and a scene with
+        this interaction takes the generic step. A subclass that changes the physics must not
+        inherit the answer (the built-ins answer for their own class only)."""
+        return None
+
     def max_slip_speed(self, ctx, delta: np.ndarray) -> float:
         """Largest relative speed this interaction needs resolved per step (0 = none)."""
         return 0.0

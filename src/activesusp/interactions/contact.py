@@ -360,6 +360,71 @@ class NormalContact(Interaction):
         gn, gt = self._gammas()
         return float(K.dissipation(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, gn, gt, ctx.L, delta))
 
+    def fused_kernel(self):
+        return "contact" if type(self) in (NormalContact, FrictionalContact) else None
+
+    def power(self, pk):
+        """The contact terms of the power balance (energy.py): the flow term of the springs and
+        dashpots, ``D_dashpot``, the elastic rate and Coulomb slip (:meth:`elastic_rates`), the
+        stored energy and the overlap couple of the study's stress."""
+        ctx = pk.ctx
+        f, tq = self.pair_forces_and_torques(ctx, pk.delta)
+        w = float(np.sum(pk.flow_terms(ctx.rij, f, tq)))
+        a = ctx.radius
+        h = ctx.dist - a[ctx.pi] - a[ctx.pj]
+        dedt, dslip, ns, ncap, nc = self.elastic_rates(pk)
+        return {"P_flow": w, "P_flow_virial": w, "D_dashpot": self.dissipation(ctx, pk.delta),
+                "overlap_couple": float(np.sum(np.where(h < 0.0, h, 0.0) * np.einsum("pa,pa->p", pk.t, f))),
+                "dEdt_elastic": dedt, "D_slip": dslip, "n_sliding": ns, "n_at_cap": ncap, "n_contacts": nc,
+                "E_elastic": self.energy(ctx)}
+
+    def elastic_rates(self, pk):
+        """(dE_el/dt, D_slip, n_sliding, n_at_cap, n_contacts) at the instant ``pk``.
+
+        Normal spring: d(k_n h^2/2)/dt = k_n h u_n (dh/dt = u_n exactly).
+        Tangential spring: the power it absorbs is k_t xi . U_rel with U_rel the relative velocity
+        of the contact points (= u_t t + u_n n; xi is kept perpendicular to n, so this is
+        k_t xi_t u_t up to round-off). Sticking: d xi/dt = u_t t + xi_t dt/dt, hence
+        dE_t/dt = k_t xi_t u_t. At the cap |xi| = mu k_n |h| / k_t, if the sticking rate of |xi|,
+        v_stick = sign(xi_t) u_t, exceeds the rate of the cap, v_cap = -mu k_n u_n / k_t, the
+        contact slides: dE_t/dt = k_t |xi| v_cap and D_slip = k_t |xi| (v_stick - v_cap) > 0.
+        With stiffness_scaling the constants are the pair's k abar.
+        """
+        ctx, n, t, du = pk.ctx, pk.n, pk.t, pk.du
+        a = ctx.radius
+        ai, aj = a[ctx.pi], a[ctx.pj]
+        h = ctx.dist - ai - aj
+        c = h < 0.0
+        kn, kt = self.kn, self.kt
+        if self.scaled:
+            kn, kt = kn * 0.5 * (ai + aj), kt * 0.5 * (ai + aj)
+        un = np.einsum("pa,pa->p", n, du)
+        ut = np.einsum("pa,pa->p", t, du) - ai * pk.om_i - aj * pk.om_j
+        dedt = float(np.sum((kn * h * un)[c]))
+        n_c = int(np.count_nonzero(c))
+        if not self.frictional or self.kt == 0.0:
+            return dedt, 0.0, 0, 0, n_c
+        xi = self.stretch(ctx)
+        xin = np.einsum("pa,pa->p", xi, n)
+        xit = np.einsum("pa,pa->p", xi, t)
+        p_t = kt * (xin * un + xit * ut)  # power absorbed by the tangential spring
+        slip = np.zeros_like(p_t)
+        mu = float(self.spec.mu)
+        n_cap = n_slide = 0
+        if math.isfinite(mu):
+            mag = np.hypot(xi[:, 0], xi[:, 1])
+            cap = mu * kn * (-h)
+            at_cap = c & (mag > 0.0) & (kt * mag >= cap * (1.0 - CAP_RTOL))
+            sgn = np.where(xit >= 0.0, 1.0, -1.0)
+            v_stick = sgn * ut
+            v_cap = -mu * kn * un / kt
+            sliding = at_cap & (v_stick > v_cap)
+            slip[sliding] = (kt * np.abs(xit) * (v_stick - v_cap))[sliding]
+            n_cap, n_slide = int(np.count_nonzero(at_cap)), int(np.count_nonzero(sliding))
+        d_slip = float(np.sum(slip[c]))
+        dedt += float(np.sum(p_t[c])) - d_slip
+        return dedt, d_slip, n_slide, n_cap, n_c
+
     def stats(self, ctx):
         max_ov, max_xi, nc = K.contact_stats(ctx.pi, ctx.pj, ctx.dist, ctx.radius, self.stretch(ctx))
         return max_ov, max_xi, nc
@@ -384,6 +449,10 @@ class NormalContact(Interaction):
 
 
 ADAPT_DT = K.ADAPT_DT  # the time over which one adaptation factor applies (1/|rate| units)
+#: a contact is at the Coulomb cap when k_t |xi| >= mu k_n |h| (1 - CAP_RTOL); the stored
+#: stretch is rescaled exactly onto the cap (``advance_stretch``), so this only absorbs
+#: round-off in |xi|
+CAP_RTOL = 1e-9
 
 
 def _adapt(value, target):

@@ -107,6 +107,21 @@ class Lubrication(Interaction):
             return None
         return self.stresslets(ctx, delta).sum(axis=0)
 
+    def power(self, pk):
+        """The flow term with the contact lever rho (its forces respond to the lever points),
+        the same with r (``P_flow_virial``), ``D_lubrication`` and, for the virial stress, the
+        lever mismatch ``sum (d - a_i - a_j) F_ij . E n`` of the study's stress (energy.py)."""
+        ctx = pk.ctx
+        f, tq = self.pair_forces_and_torques(ctx, pk.delta)
+        out = {"P_flow": float(np.sum(pk.flow_terms(pk.lever, f, tq))),
+               "P_flow_virial": float(np.sum(pk.flow_terms(ctx.rij, f, tq))),
+               "D_lubrication": self.dissipation(ctx, pk.delta)}
+        if self.spec.stress != "stresslet":
+            a = ctx.radius
+            out["lever_mismatch"] = float(np.sum((ctx.dist - (a[ctx.pi] + a[ctx.pj]))
+                                                 * np.einsum("pa,pa->p", f, pk.n @ pk.e.T)))
+        return out
+
     def dissipation(self, ctx, delta) -> float:
         return float(K.lubrication_dissipation(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, self.spec.delta,
                                                self.spec.xi_max, ctx.L, delta, self.skip_contact))

@@ -43,3 +43,13 @@ class StokesDrag(Interaction):
 
     def resistance(self, ctx, diag, blocks, F, T):
         diag += self._block
+
+    def fused_kernel(self):
+        return "drag" if type(self) is StokesDrag else None
+
+    def power(self, pk):
+        """``D_drag = sum_k [6 pi eta0 a_k |Delta_U,k|^2 + 8 pi eta0 a_k^3 Delta_w,k^2]``."""
+        d = pk.delta.reshape(-1, 3)
+        a = pk.ctx.radius
+        return {"D_drag": float(np.sum(translational_drag(a) * (d[:, 0] ** 2 + d[:, 1] ** 2)
+                                       + rotational_drag(a) * d[:, 2] ** 2))}

@@ -124,10 +124,7 @@ def omega0(sim) -> float:
     """Spin of an isolated rotor of radius a = 1 at the current torque and rate,
     ``Omega_0 = Omega_inf_z + T_z / (8 pi eta0 a^3)``; NaN without an ``active_torque``
     interaction (or with zero torque)."""
-    inter = next((i for i in sim.interactions if getattr(i, "name", "") == "active_torque"), None)
-    tz = 0.0
-    if inter is not None and hasattr(inter, "torque_z"):
-        tz = float(inter.torque_z(_torque_ctx(sim)))
+    tz = float(sum(i.torque_z(_torque_ctx(sim)) for i in sim.interactions))
     if tz == 0.0:
         return math.nan
     L = sim.flow.gradient(sim.rate)
@@ -149,7 +146,7 @@ def omega_scale(sim) -> tuple[float, str]:
 def collect_bonds(sim):
     """Contacts of every interaction that has ``bonds(sim) -> (pi, pj, fn, ft)``,
     concatenated: int64 (M,), int64 (M,), normal and tangential force magnitudes (M,)."""
-    parts = [b(sim) for b in (getattr(i, "bonds", None) for i in sim.interactions) if b is not None]
+    parts = [b for b in (i.bonds(sim) for i in sim.interactions) if b is not None]
     if not parts:
         e = np.zeros(0)
         return np.zeros(0, np.int64), np.zeros(0, np.int64), e, e.copy()
