@@ -20,7 +20,12 @@ clipped to ``[dt_min, dt_max]``. Where drag alone resists the relative motion of
 (no pair resistance in the scene) the step also keeps ``lambda dt <= 1.5`` for the fastest
 spring relaxation rate ``lambda`` the interactions report (``max_relaxation_rate``; contact
 springs: ``max(2 k_n, 3.5 k_t) / a_min``): both schemes are stable for ``lambda dt < 2``, and a
-stiff tangential spring stepped past it oscillates (``Simulation._stiff_dt``).
+stiff tangential spring stepped past it oscillates (``Simulation._relaxation_rate``).
+
+The rules are defined once, in ``_kernels/policy.py``, and re-exported here: the generic step
+(``Simulation.step``) and the compiled loop (``_kernels/fused.py``) call the same functions
+(step size, prediction rejection and retry, the shortened last step, landing on a breakpoint,
+the target reached) with the same named constants.
 """
 
 from __future__ import annotations
@@ -32,9 +37,11 @@ import numpy as np
 
 from ._validators import positive_or_none as _positive_or_none
 
-#: the adaptive step keeps lambda dt <= STIFF_DT for the fastest spring relaxation rate lambda
-#: (Simulation._stiff_dt and the fused step)
-STIFF_DT = 1.5
+# the step policy (sizes, rejection, landing, targets): defined once, as plain numba functions
+# that the generic step and the compiled loops both call
+from ._kernels.policy import (ACCEPT_FACTOR, LAND_RTOL, MAX_ATTEMPTS, STIFF_DT, TARGET_RTOL,  # noqa: F401,E402
+                              TILT_LIMIT, adaptive_dt, lands_on, prediction_accepted, reached, remaining_time,
+                              retry_dt, shortens, stiff_dt)
 
 
 @attrs.frozen
@@ -60,14 +67,14 @@ class IntegratorSpec:
         if self.dt_min > self.dt_max:
             raise ValueError(f"run.dt_min={self.dt_min} exceeds run.dt_max={self.dt_max}")
 
-    def choose_dt(self, v_max: float) -> float:
+    def choose_dt(self, v_max: float, relaxation_rate: float = 0.0) -> float:
+        """The step: the fixed ``dt``, or :func:`adaptive_dt` of the speed ``v_max`` and the
+        fastest relaxation rate (NaN for a non-finite speed)."""
         if self.dt is not None:
             return self.dt
         if not math.isfinite(v_max):
             return math.nan
-        if v_max <= 0.0:
-            return self.dt_max
-        return min(self.dt_max, self.max_displacement / v_max)
+        return adaptive_dt(v_max, self.max_displacement, self.dt_max, relaxation_rate)
 
 
 def translation_speed(delta: np.ndarray) -> float:

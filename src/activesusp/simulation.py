@@ -13,7 +13,8 @@ import numpy as np
 
 from .errors import RunTerminated, SimulationError  # noqa: F401 (re-exported)
 from .flows import Flow
-from .integrate import STIFF_DT, IntegratorSpec, translation_speed
+from . import integrate as policy
+from .integrate import IntegratorSpec, translation_speed
 from ._kernels.cells import norm2 as _norm2
 from .interactions import Interaction
 from .protocol import Protocol
@@ -310,13 +311,11 @@ class Simulation:
 
     def _choose_dt(self, ctx, delta, remaining):
         v = self._speed(ctx, delta)
-        dt = self.integrator.choose_dt(v)
+        dt = self.integrator.choose_dt(v, self._relaxation_rate(ctx))
         if not math.isfinite(dt):
             raise SimulationError(f"step {ctx.step}: non-finite velocities", step=ctx.step, kind="nan")
-        if self.integrator.dt is None:
-            dt = min(dt, self._stiff_dt(ctx))
         self._check_dt_min(ctx, delta, dt, v)
-        if remaining is not None and remaining < dt * (1.0 - 1e-9):
+        if remaining is not None and policy.shortens(remaining, dt):
             # shorten the last step to land on the target (a step within round-off of the
             # remainder is kept whole, so an interrupted run takes the same steps)
             dt = remaining
@@ -325,18 +324,17 @@ class Simulation:
         # clock is set to the breakpoint, so the next step starts on the new value
         self._landing = None
         bp = self._next_breakpoint(ctx)
-        if bp is not None and bp[0] <= dt * (1.0 + 1e-9):
+        if bp is not None and policy.lands_on(bp[0], dt):
             dt, self._landing = bp[0], bp[1:]
         return dt
 
-    def _stiff_dt(self, ctx) -> float:
-        """The explicit-stability bound ``STIFF_DT / lambda_max`` of the springs: the largest
-        relaxation rate any interaction reports (``max_relaxation_rate``; 0 = none). Heun's
-        and Euler's methods are stable for lambda dt < 2; the step keeps lambda dt <= 1.5."""
+    def _relaxation_rate(self, ctx) -> float:
+        """The fastest relaxation rate of the explicit forces, the largest any interaction
+        reports (``max_relaxation_rate``; 0 = none): the step keeps lambda dt <= STIFF_DT."""
         lam = 0.0
         for inter in self.interactions:
             lam = max(lam, inter.max_relaxation_rate(ctx))
-        return STIFF_DT / lam if lam > 0.0 else math.inf
+        return lam
 
     def _check_dt_min(self, ctx, delta, dt, v):
         if self.integrator.dt is None and dt < self.integrator.dt_min:
@@ -454,44 +452,38 @@ class Simulation:
         state moves faster than the bound allows for this dt (by more than 2x), or its
         overlap exceeds the hard bound, the step is retried shorter."""
         adaptive = self.integrator.dt is None
-        for attempt in range(16):
+        for attempt in range(policy.MAX_ATTEMPTS):
             try:
                 ctx_p, delta_p = self._predict(st, ctx, delta, dt)
             except SimulationError as err:
-                if not adaptive or err.kind != "overlap" or attempt == 15:
+                if not adaptive or err.kind != "overlap" or attempt == policy.MAX_ATTEMPTS - 1:
                     raise
                 dt, self._landing = 0.5 * dt, None
                 continue
             if not adaptive:
                 return dt, ctx_p, delta_p
             v_p = self._speed(ctx_p, delta_p)
-            if v_p * dt <= 2.0 * self.integrator.max_displacement:
+            if policy.prediction_accepted(v_p, dt, self.integrator.max_displacement):
                 return dt, ctx_p, delta_p
-            dt, self._landing = min(self.integrator.max_displacement / v_p, self._stiff_dt(ctx)), None
+            dt, self._landing = policy.retry_dt(v_p, self.integrator.max_displacement, self._relaxation_rate(ctx)), None
             self._check_dt_min(ctx, delta_p, dt, v_p)
         return dt, ctx_p, delta_p
 
     def _target_reached(self, strain, time, steps, start_step):
         st = self.state
-        eps = 1e-12
-        if strain is not None and st.strain >= strain - eps * max(1.0, strain):
+        if strain is not None and policy.reached(st.strain, strain):
             return True
-        if time is not None and st.time >= time - eps * max(1.0, time):
+        if time is not None and policy.reached(st.time, time):
             return True
         if steps is not None and st.step - start_step >= steps:
             return True
         return False
 
     def _remaining(self, strain, time):
-        rem = None
         st = self.state
-        rate = abs(self.rate)
-        if strain is not None and rate > 0:
-            rem = (strain - st.strain) / rate
-        if time is not None:
-            r2 = time - st.time
-            rem = r2 if rem is None else min(rem, r2)
-        return rem
+        rem = policy.remaining_time(math.inf if strain is None else strain, st.strain, abs(self.rate),
+                                    math.inf if time is None else time, st.time)
+        return None if math.isinf(rem) else rem
 
     def run(self, strain: float | None = None, time: float | None = None,
             steps: int | None = None, progress=None) -> "Simulation":

@@ -38,7 +38,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ..integrate import STIFF_DT
+from .policy import (MAX_ATTEMPTS, TILT_LIMIT, adaptive_dt, prediction_accepted, reached, remaining_time,
+                     retry_dt, shortens)
 from .cells import norm2 as _norm2
 from .cells import pair_geometry, reduced_basis, wrapped_displacement2
 from .contact import (ADAPT_DT, adapt_factor, advance_stretch, contact_springs, contact_stats, heun_stretch,
@@ -264,18 +265,13 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
         if dt_fixed > 0.0:
             dt = dt_fixed
         else:
-            dt = dt_max if v <= 0.0 else min(dt_max, max_displacement / v)
-            dt = min(dt, STIFF_DT / spring_rate(kn, kt if frictional else 0.0, a_min))
+            dt = adaptive_dt(v, max_displacement, dt_max, spring_rate(kn, kt if frictional else 0.0, a_min))
         if dt_fixed == 0.0 and dt < dt_min:
             stop = STOP_GENERIC
             out_i[2] = 5
             break
-        rem = np.inf
-        if math.isfinite(strain_target) and speed_rate > 0.0:
-            rem = (strain_target - strain) / speed_rate
-        if math.isfinite(time_target):
-            rem = min(rem, time_target - t)
-        if math.isfinite(rem) and rem < dt * (1.0 - 1e-9):
+        rem = remaining_time(strain_target, strain, speed_rate, time_target, t)
+        if math.isfinite(rem) and shortens(rem, dt):
             stop = STOP_GENERIC  # the shortened last step
             out_i[2] = 6
             break
@@ -284,9 +280,9 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
         # step does not resolve (by more than 2x) shortens it to max_displacement / v_p)
         reason = 0
         vmax_p = 0.0
-        for attempt in range(16):
+        for attempt in range(MAX_ATTEMPTS):
             hd = _sheared(h, rate, dt)
-            if not quiescent and abs(hd[0, 1]) > 0.5 * hd[0, 0]:
+            if not quiescent and abs(hd[0, 1]) > TILT_LIMIT * hd[0, 0]:
                 reason = 7  # a Lees-Edwards reduction in this step
                 break
             hd = _advance(pos, h, delta, dt, rate, pos_p, shift_p)
@@ -297,7 +293,7 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
                 advance_stretch(pi, pj, rij, dist, rij_p, dist_p, radius, xi_s, delta, L, dt, kn, kt, mu, xi_p)
             ov_p, xs_p, _ = contact_stats(pi, pj, dist_p, radius, xi_p)
             if ov_p > max_overlap:
-                if dt_fixed > 0.0 or attempt == 15:
+                if dt_fixed > 0.0 or attempt == MAX_ATTEMPTS - 1:
                     reason = 8  # the generic step raises the diagnostic
                     break
                 out_f[1] += 1.0
@@ -316,13 +312,13 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
             if dt_fixed > 0.0:
                 break
             v_p = _speed(pi, pj, rij_p, dist_p, radius, delta_p, L, frictional, affine, vmax_p)
-            if v_p * dt <= 2.0 * max_displacement:
+            if prediction_accepted(v_p, dt, max_displacement):
                 break
-            if attempt == 15:
+            if attempt == MAX_ATTEMPTS - 1:
                 reason = 10  # never accepted: the generic step decides
                 break
             out_f[1] += 1.0
-            dt = min(max_displacement / v_p, STIFF_DT / spring_rate(kn, kt if frictional else 0.0, a_min))
+            dt = retry_dt(v_p, max_displacement, spring_rate(kn, kt if frictional else 0.0, a_min))
             if dt < dt_min:
                 reason = 5
                 break
@@ -383,11 +379,8 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
         done += 1
         clock_io[2] = dt
         # --- the run loop's stops ---------------------------------------------------------
-        eps = 1e-12
-        if math.isfinite(strain_target) and strain >= strain_target - eps * max(1.0, strain_target):
-            stop = STOP_TARGET
-            break
-        if math.isfinite(time_target) and t >= time_target - eps * max(1.0, time_target):
+        if (math.isfinite(strain_target) and reached(strain, strain_target)) or (
+                math.isfinite(time_target) and reached(t, time_target)):
             stop = STOP_TARGET
             break
         if (t if quiescent else strain) >= clock_due:

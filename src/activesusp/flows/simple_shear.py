@@ -35,6 +35,8 @@ class SimpleShear(Flow):
         return Box(h)
 
     def reduce(self, box):
-        if abs(box.h[0, 1]) > 0.5 * box.h[0, 0]:  # offset beyond half a period in x
+        from .._kernels.policy import TILT_LIMIT
+
+        if abs(box.h[0, 1]) > TILT_LIMIT * box.h[0, 0]:  # offset beyond half a period in x
             return box.reduce()
         return box, None
