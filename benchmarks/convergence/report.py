@@ -15,7 +15,8 @@ within a run; over seeds, the standard error of the mean (``over_seeds``).
 
 Verdict per knob: a result is converged at the default when the default's value and the value at
 the tightest setting of that knob (auto 0.5%, k_n = 1e5 for the stiffness; max_displacement
-2e-3; delta 1e-4) differ by less than their combined error (the errors added in quadrature).
+2e-3; delta 1e-4) differ by less than their combined error (the errors added in quadrature; a
+stripes quantity measured on one seed only gets the default's seed-to-seed standard deviation).
 """
 
 from __future__ import annotations
@@ -174,6 +175,10 @@ def _quantities(results):
     return q
 
 
+#: the stripes-scene quantities, whose error is the spread over seeds
+SEED_QUANTITIES = ("onset", "growth rate", "N_s", "width", "phi_in", "eta (stripes)", "Z (stripes)")
+
+
 def verdicts(results) -> list[str]:
     rows = ["| knob | quantity | default | tightest | difference / combined error | converged |",
             "|---|---|---|---|---|---|"]
@@ -184,6 +189,9 @@ def verdicts(results) -> list[str]:
                 x, xe = get(t)
                 if d is None or x is None or not (math.isfinite(d) and math.isfinite(x)):
                     continue  # not run (yet), or never reached (an onset beyond the run)
+                single = lab in SEED_QUANTITIES and (xe is None or not math.isfinite(xe))
+                if single and de is not None and math.isfinite(de):
+                    xe = de * math.sqrt(len(SEEDS))  # one seed: the default's seed-to-seed spread
                 err = math.hypot(de or 0.0, xe or 0.0)
                 z = abs(d - x) / err if err > 0 else math.inf
                 rows.append(f"| {axis} ({LABEL[t]}) | {lab} | {_pm(d, de)} | {_pm(x, xe)} | {z:.2g} | "
@@ -197,7 +205,9 @@ def figure(results, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(AXES), figsize=(4.2 * len(AXES), 3.6), sharey=True)
+    fig, grid = plt.subplots(2, 3, figsize=(13.5, 7.6), sharey=True)
+    axes = grid.ravel()
+    axes[-1].axis("off")
     for ax, (axis, vs) in zip(axes, AXES.items()):
         for k, v in enumerate(vs):
             for s, ls in zip(SEEDS, ("-", "--")):
@@ -210,7 +220,8 @@ def figure(results, path):
         ax.set_title(axis)
         ax.set_xlabel("strain")
         ax.legend(fontsize=7)
-    axes[0].set_ylabel("S(k*_y)  (solid seed 1, dashed seed 2)")
+    for ax in grid[:, 0]:
+        ax.set_ylabel("S(k*_y)  (solid seed 1, dashed seed 2)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
