@@ -104,12 +104,16 @@ def test_profiles_velocity_and_spin():
     assert p.number_density.sum() * 20.0 * 40.0 / 80 == pytest.approx(st.n)
 
 
-def test_block_average():
+def test_one_block_average_for_rheology_and_microstructure():
+    """analysis.block_average is the rheology's blocking estimate (issue 15: one function)."""
+    from activesusp.analysis import averaging
+
+    assert block_average is averaging.block_average
     rng = np.random.default_rng(0)
     v = rng.normal(2.0, 1.0, 10000)
-    m, e = block_average(v, 10)
-    assert abs(m - 2.0) < 4 * e and 0.3 / 100 < e < 3 / 100
-    assert np.isnan(block_average([1.0])[1])
+    m, e, _ = block_average(v)
+    assert abs(m - 2.0) < 4 * e and 0.9 / 100 < e < 1.1 / 100  # white noise: 1/sqrt(n)
+    assert np.isnan(block_average([1.0]).err)
 
 
 def test_long_wave_peak_sees_bands_in_any_cell_and_not_in_random_states():

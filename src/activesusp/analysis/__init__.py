@@ -4,7 +4,8 @@ returns self, results are attributes. Everything works from a run directory's fi
 (``trajectory.gsd``) or from States in memory; see docs/analysis.md."""
 
 from .contacts import Contacts, contact_pairs
-from .frames import Frame, as_frame, block_average, periodic_pairs, read_trajectory, steady_frames
+from .averaging import block_average
+from .frames import Frame, as_frame, periodic_pairs, read_trajectory, steady_frames
 from .order import Hexatic, psi6_local
 from .pair import PairTrajectory, pair_trajectories, pair_trajectory
 from .profiles import Profiles, dominant_phase_shift, edge_interior_spin

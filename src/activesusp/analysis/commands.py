@@ -60,7 +60,7 @@ def microstructure(frames, start: float | None = None) -> dict:
 
     Returns {"stripes": {...}, "Z": float, "Z_err": float, "microstructure": {...}}."""
     from .contacts import Contacts
-    from .frames import block_average
+    from .averaging import block_average
     from .order import Hexatic
     from .profiles import edge_interior_spin
     from .stripes import Stripes, steady_stripes, stripe_onset, stripe_series
@@ -89,9 +89,9 @@ def microstructure(frames, start: float | None = None) -> dict:
         psi.append(hx.compute(f).psi6)
         if s.compute(f).striped and s.in_band.any():
             hx_in.append(Hexatic().compute(f, s.in_band).local)
-    zm, ze = block_average(z)
-    pm, pe = block_average(psi)
-    pim, pie = block_average(hx_in)
+    zm, ze, _ = block_average(z)
+    pm, pe, _ = block_average(psi)
+    pim, pie, _ = block_average(hx_in)
     spin = edge_interior_spin(window)
     micro = {"start": float(start), "frames": len(window), "psi6": pm, "psi6_err": pe,
              "psi6_local_in_stripes": pim, "psi6_local_in_stripes_err": pie,

@@ -195,22 +195,6 @@ def steady_frames(frames: list[Frame], start: float | None = None) -> list[Frame
     return [f for f in frames if f.strain >= start - 1e-9]
 
 
-def block_average(values, n_blocks: int = 5) -> tuple[float, float]:
-    """Mean and standard error of a time series by block averaging.
-
-    The series (T,) is cut into ``B = min(n_blocks, T)`` contiguous blocks; the error is
-    ``std(block means, ddof=1) / sqrt(B)`` (NaN when B < 2). Non-finite entries are dropped."""
-    v = np.asarray(values, dtype=np.float64).ravel()
-    v = v[np.isfinite(v)]
-    if v.size == 0:
-        return math.nan, math.nan
-    b = min(int(n_blocks), v.size)
-    if b < 2:
-        return float(v.mean()), math.nan
-    means = np.array([blk.mean() for blk in np.array_split(v, b)])
-    return float(v.mean()), float(means.std(ddof=1) / math.sqrt(b))
-
-
 def periodic_pairs(box: Box, pos: np.ndarray, rcut: float):
     """All pairs closer than ``rcut`` under the (tilted) minimum image.
 

@@ -25,7 +25,8 @@ import math
 
 import numpy as np
 
-from .frames import as_frame, block_average
+from .averaging import block_average
+from .frames import as_frame
 from .stripes import Stripes, area_fraction_profile
 
 
@@ -113,6 +114,6 @@ def edge_interior_spin(frames, depth: float = 2.0, relative: bool = True, **stri
         i = st.in_band & ~e
         edge.append(w[e].mean() if e.any() else np.nan)
         inner.append(w[i].mean() if i.any() else np.nan)
-    me, ee = block_average(edge)
-    mi, ei = block_average(inner)
+    me, ee, _ = block_average(edge)
+    mi, ei, _ = block_average(inner)
     return {"edge": me, "edge_err": ee, "interior": mi, "interior_err": ei, "frames": len(edge)}

@@ -52,7 +52,8 @@ import math
 
 import numpy as np
 
-from .frames import Frame, as_frame, block_average, periodic_pairs
+from .averaging import block_average
+from .frames import Frame, as_frame, periodic_pairs
 
 
 def area_fraction_profile(frame: Frame, nbins: int) -> tuple[np.ndarray, np.ndarray]:
@@ -288,8 +289,9 @@ def stripe_series(frames, **params) -> dict[str, np.ndarray]:
     return {k: np.array([r[k] for r in rows], dtype=np.float64) for k in SERIES_KEYS}
 
 
-def steady_stripes(series: dict, start: float | None = None, n_blocks: int = 5) -> dict:
-    """Block averages (mean, standard error) over the frames with strain >= ``start``
+def steady_stripes(series: dict, start: float | None = None) -> dict:
+    """Block averages (mean, standard error: :func:`~activesusp.analysis.averaging.block_average`,
+    the one the rheology uses) over the frames with strain >= ``start``
     (default: the second half of the run). ``striped`` is True when more than half of the
     window's frames are striped; width/gap/phi_in are averaged over the striped frames only
     (count over all, a frame that is not striped has none)."""
@@ -303,7 +305,7 @@ def steady_stripes(series: dict, start: float | None = None, n_blocks: int = 5) 
            "frames": int(w.sum())}
     for key in ("count", "width", "gap", "phi_in", "s_y", "contrast"):
         sel = sw if key in ("width", "gap", "phi_in") else w
-        m, e = block_average(series[key][sel], n_blocks)
+        m, e, _ = block_average(series[key][sel])
         out[key], out[f"{key}_err"] = m, e
     return out
 
