@@ -211,8 +211,10 @@ def test_study_stress_mismatch_is_the_derived_one(scene, torque, rate, stress):
 
 
 def test_pair_plugin_without_torques_enters_through_its_absorbed_power():
-    """A conservative plugin (screened electrostatics): its flow term is in P_flow, its power
-    is not in the outputs, so residual = P_other_absorbed (= dU/dt of its potential)."""
+    """A pair plugin that does not declare itself conservative (here the screened electrostatics
+    with the declaration taken away): its flow term is in P_flow, its power is not in the
+    outputs, so residual = P_other_absorbed; declared conservative (as it ships), its power is
+    the rate of its energy and the balance closes."""
     es = pytest.importorskip("activesusp_electrostatic")
     state = State.random(64, 0.5, radii=(1.0, 1.4), seed=2)
     sim = Simulation(state, SimpleShear(rate=1.0),
@@ -222,6 +224,10 @@ def test_pair_plugin_without_torques_enters_through_its_absorbed_power():
     ctx, delta = sim.instantaneous()
     pb = power_balance(sim, ctx, delta)
     tol = RES_TOL * EPS * pb["scale"]
+    assert pb["P_other_absorbed"] == 0.0 and abs(pb["residual"]) <= tol
+    plugin = next(i for i in sim.interactions if i.name == "electrostatic")
+    plugin.conservative = False
+    pb = power_balance(sim, ctx, delta)
     assert abs(pb["P_other_absorbed"]) > RESOLVED * tol
     assert pb["residual"] == pytest.approx(pb["P_other_absorbed"], abs=tol)
 

@@ -104,3 +104,14 @@ def test_scene_uses_the_plugin_by_name(tmp_path):
     sim.run(strain=0.02)
     row = sim.interactions[3].log(sim.context())
     assert row["pairs"] >= 0 and row["energy"] >= 0
+
+
+def test_check_interaction():
+    """The properties every interaction must have (activesusp.testing.check_interaction): forces
+    equal to the scatter of the pair forces, frame indifference, the declared cutoff, an energy
+    consistent with the forces."""
+    from activesusp.testing import check_interaction
+
+    from activesusp_electrostatic import Electrostatic
+
+    check_interaction(Electrostatic(amplitude=5.0, debye_length=0.1), max_examples=8)

@@ -86,6 +86,7 @@ class Electrostatic(Interaction):
     Spec = ElectrostaticSpec
     rhs = True
     pairwise = True
+    conservative = True  # a pair potential: its absorbed power is the rate of energy()
 
     def _params(self):
         s = self.spec
@@ -104,6 +105,10 @@ class Electrostatic(Interaction):
     def potential_energy(self, ctx) -> float:
         """Total potential energy of the listed pairs (units 6 pi eta0 a^3 |gammadot|)."""
         return K.electrostatic_energy(ctx.pi, ctx.pj, ctx.dist, ctx.radius, *self._params())[0]
+
+    def energy(self, ctx) -> float:
+        """The stored energy for the power balance (:meth:`potential_energy`)."""
+        return self.potential_energy(ctx)
 
     def log(self, ctx):
         energy, count = K.electrostatic_energy(ctx.pi, ctx.pj, ctx.dist, ctx.radius, *self._params())
