@@ -50,7 +50,7 @@ def ineligible(sim) -> str | None:
         return "the fused step is the predictor-corrector's (run.integrator = 'pc')"
     if type(sim.flow) not in flows:
         return f"flow '{sim.flow.name}' (simple shear or no flow only)"
-    if sim._protocols:
+    if sim.protocols:
         return "a protocol changes the rate or the torque"
     if not isinstance(sim.solver, DiagonalSolver):
         return "the solve is not diagonal"
@@ -124,8 +124,8 @@ class FusedContactSteps:
         :mod:`activesusp._kernels.fused`)."""
         sim = self.sim
         nl = sim.neighbors
-        if nl._s0 is None or max_steps <= 0:
-            self._hand_over("neighbour list rebuild" if nl._s0 is None else "step budget")
+        if nl.reference_positions is None or max_steps <= 0:
+            self._hand_over("neighbour list rebuild" if nl.reference_positions is None else "step budget")
             return 0, K.STOP_GENERIC
         st = sim.state
         ctx = sim.context(refresh_pairs=False)
@@ -163,8 +163,8 @@ class FusedContactSteps:
         integ = sim.integrator
         K.pc_steps(new.pos, new.image, new.angle, new.vel, new.omega, delta, h, st.radius, ctx.pi, ctx.pj,
                    stretch, k, F0, T0, drag, float(ctx.rate), self.frictional, mu, c.spec.stiffness == "auto",
-                   float(c.spec.target_overlap), target_stretch, float(c.kn_floor(ctx)), nl._s0, nl._h0inv,
-                   float(nl._cutoff + nl._skin), float(nl._skin), float(integ.dt or 0.0),
+                   float(c.spec.target_overlap), target_stretch, float(c.kn_floor(ctx)), nl.reference_positions, nl.reference_cell_inverse,
+                   float(nl.cutoff + nl.skin), float(nl.skin), float(integ.dt or 0.0),
                    float(integ.max_displacement), float(integ.dt_min), float(integ.dt_max), float(sim.max_overlap),
                    clock, step, float(strain_target), float(time_target), float(clock_due), self.quiescent,
                    int(max_steps), prev_pos, prev_h, prev_clock, out, out_f)
@@ -178,7 +178,7 @@ class FusedContactSteps:
             return 0, stop
         new.box = Box(h)
         new.time, new.strain, new.step = float(clock[0]), float(clock[1]), int(step[0])
-        c._commit_history(ctx, stretch)  # a new array (histories are replaced, never written)
+        c.commit_history(ctx, stretch)  # a new array (histories are replaced, never written)
         sim.state = new
         sim.delta = delta
         sim.steps_run += done

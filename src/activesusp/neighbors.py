@@ -92,6 +92,17 @@ class NeighborList:
         return self._skin
 
     @property
+    def reference_positions(self) -> np.ndarray | None:
+        """(N, 2) fractional positions at the last build (None before the first): the rebuild
+        check measures displacements from them."""
+        return self._s0
+
+    @property
+    def reference_cell_inverse(self) -> np.ndarray | None:
+        """(2, 2) inverse cell matrix at the last build (None before the first)."""
+        return self._h0inv
+
+    @property
     def pi(self) -> np.ndarray:
         """(P,) int64, first particle of each pair (pi < pj)."""
         return self._pi

@@ -216,6 +216,12 @@ class Simulation:
         raise ValueError(f"run.solver='{solver}' is not one of auto, diagonal, direct, cg")
 
     @property
+    def protocols(self) -> list:
+        """``[(dotted name, Protocol)]``: the parameters of the flow and interactions that change
+        with the clock (the steps land on their breakpoints)."""
+        return self._protocols
+
+    @property
     def rate(self) -> float:
         return self.flow.rate(self.state.strain, self.state.time)
 

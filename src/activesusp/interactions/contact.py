@@ -252,7 +252,7 @@ class NormalContact(Interaction):
                    f"interactions.{self.name}.stiffness='auto', raise kn, or lower run.max_displacement"),
                 step=ctx.step, particles=(ctx_new.pi[p], ctx_new.pj[p]), kind="overlap",
             )
-        self._commit_history(ctx, new_hist)  # only once the step is accepted
+        self.commit_history(ctx, new_hist)  # only once the step is accepted
         if self.spec.stiffness == "auto":
             # the adaptation runs at a rate per unit time (1/|rate|), not per step, so runs
             # with different step sizes adapt alike: the factors are per ADAPT_DT of time
@@ -309,8 +309,10 @@ class NormalContact(Interaction):
     def _advance_history(self, ctx, ctx_new, delta, dt):
         return np.zeros((ctx_new.pi.shape[0], 2))
 
-    def _commit_history(self, ctx, new):
-        pass
+    def commit_history(self, ctx, new):
+        """Store ``new`` (P, 2) as the stretch history of the pairs of ``ctx`` (an accepted step;
+        the generic step and the compiled loop both commit through here). Nothing without
+        friction."""
 
     def save_state(self):
         # the history arrays are replaced on every update, never written in place, so the
@@ -514,7 +516,7 @@ class FrictionalContact(NormalContact):
                           ctx.L, dt, self.kn, self.kt, self.spec.mu, new)
         return new
 
-    def _commit_history(self, ctx, new):
+    def commit_history(self, ctx, new):
         ex = self.sim.state.extra
         ex[f"{self.name}.stretch"] = new
         self._aligned = (ctx.pi, ex[f"{self.name}.keys"])
