@@ -143,7 +143,7 @@ class FusedContactSteps:
         if self.frictional:
             stretch = np.array(c.stretch(ctx), dtype=np.float64, copy=True)
             mu = float(c.spec.mu)
-            target_stretch = float(c.spec.target_stretch)
+            target_stretch = float(c.target_stretch)
         else:
             stretch = np.zeros((ctx.pi.shape[0], 2))
             mu, target_stretch = math.inf, 1.0
@@ -163,7 +163,7 @@ class FusedContactSteps:
         integ = sim.integrator
         K.pc_steps(new.pos, new.image, new.angle, new.vel, new.omega, delta, h, st.radius, ctx.pi, ctx.pj,
                    stretch, k, F0, T0, drag, float(ctx.rate), self.frictional, mu, c.spec.stiffness == "auto",
-                   float(c.spec.target_overlap), target_stretch, float(c.kn_floor(ctx)), nl.reference_positions, nl.reference_cell_inverse,
+                   float(c.target_overlap), target_stretch, float(c.kn_floor(ctx)), nl.reference_positions, nl.reference_cell_inverse,
                    float(nl.cutoff + nl.skin), float(nl.skin), float(integ.dt or 0.0),
                    float(integ.max_displacement), float(integ.dt_min), float(integ.dt_max), float(sim.max_overlap),
                    clock, step, float(strain_target), float(time_target), float(clock_due), self.quiescent,

@@ -35,6 +35,8 @@ rate = 1.0
 [interactions.lubrication]
 [interactions.frictional_contact]
 mu = 1.0
+target_overlap = 0.02  # the fixed dt below resolves springs this soft (the default target is 0.1%)
+target_stretch = 0.02
 [interactions.active_torque]
 torque = 20.0
 [run]

@@ -30,7 +30,7 @@ def test_summarize_a_real_run(active_run):
     data = summarize(active_run)
     w, rh = data["window"], data["rheology"]
     table = np.genfromtxt(active_run / "rheology.csv", delimiter=",", names=True, deletechars="")
-    assert 0.0 <= w["start"] <= 0.5 * table["strain"][-1] + 1e-9  # MSER discards at most half
+    assert 0.0 <= w["start"] and 2 * w["rows"] >= table.shape[0]  # MSER discards at most half the rows
     assert w["end"] == pytest.approx(table["strain"][-1])
     assert w["rows"] == int(np.sum(table["strain"] >= w["start"] - 1e-9))
     assert set(w["columns"]) == {"eta", "N1", "eta_rot"} and w["start"] == max(w["starts"].values())

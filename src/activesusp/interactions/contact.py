@@ -20,6 +20,7 @@ from .._kernels import contact as K
 from ..errors import SimulationError
 from .._validators import non_negative as _nonneg
 from .._validators import positive as _pos
+from .._validators import positive_or_none as _pos_or_none
 from .._kernels.cells import norm2 as _norm2
 from .base import Interaction
 
@@ -28,6 +29,11 @@ def _mu(inst, attr, v):
     if not (v >= 0) or math.isnan(v):
         raise ValueError(f"{attr.name}={v} must be >= 0 (inf: no sliding, the study's model; 1: the usual choice)")
 
+
+#: the default overlap/stretch targets of the automatic stiffness (docs/convergence.md): where pair
+#: resistance (lubrication, dashpots) resists the contacts, and where drag alone does
+TARGET_RESISTED = 1e-3
+TARGET_DRAG = 2e-2
 
 DAMPINGS = ("lubrication", "relaxation_time")
 SCALINGS = ("none", "mean_radius")
@@ -69,7 +75,9 @@ class NormalContactSpec:
         in the automatic mode.
     gamma_n : normal dashpot (units 6 pi eta0 a); implicit (enters the resistance matrix).
     stiffness : "fixed" or "auto" (adapt kn so the largest overlap stays under target_overlap).
-    target_overlap : the overlap bound of the automatic mode, relative to the smaller radius.
+    target_overlap : the overlap bound of the automatic mode, relative to the smaller radius;
+        None (default): TARGET_RESISTED (0.1%) where pair resistance (lubrication, dashpots)
+        resists the contacts, TARGET_DRAG (2%) where drag alone does (docs/convergence.md).
     damping, relaxation_time, relaxation_time_tan, stiffness_scaling : the contact model
         (:data:`MODEL_PARAMETERS`).
     """
@@ -77,7 +85,7 @@ class NormalContactSpec:
     kn: float = attrs.field(default=2000.0, validator=_pos)
     gamma_n: float = attrs.field(default=0.0, validator=_nonneg)
     stiffness: str = attrs.field(default="auto", validator=attrs.validators.in_(("fixed", "auto")))
-    target_overlap: float = attrs.field(default=0.02, validator=_pos)
+    target_overlap: float | None = attrs.field(default=None, validator=_pos_or_none)
     damping: str = attrs.field(default="lubrication", validator=attrs.validators.in_(DAMPINGS))
     relaxation_time: float = attrs.field(default=1e-3, validator=_nonneg)
     relaxation_time_tan: float = attrs.field(default=0.0, validator=_nonneg)
@@ -95,7 +103,8 @@ class FrictionalContactSpec:
     kt : tangential stiffness (default 0: kt = kn / 2, the ratio used by Mari et al. 2014).
     gamma_t : tangential dashpot (implicit).
     mu : Coulomb friction coefficient (inf = never slides, the study's model).
-    target_stretch : the stretch bound of the automatic mode (relative to the smaller radius).
+    target_stretch : the stretch bound of the automatic mode (relative to the smaller radius);
+        None (default): as target_overlap.
     damping, relaxation_time, relaxation_time_tan, stiffness_scaling : the contact model
         (:data:`MODEL_PARAMETERS`).
     """
@@ -106,8 +115,8 @@ class FrictionalContactSpec:
     gamma_t: float = attrs.field(default=0.0, validator=_nonneg)
     mu: float = attrs.field(default=math.inf, validator=_mu)
     stiffness: str = attrs.field(default="auto", validator=attrs.validators.in_(("fixed", "auto")))
-    target_overlap: float = attrs.field(default=0.02, validator=_pos)
-    target_stretch: float = attrs.field(default=0.02, validator=_pos)
+    target_overlap: float | None = attrs.field(default=None, validator=_pos_or_none)
+    target_stretch: float | None = attrs.field(default=None, validator=_pos_or_none)
     damping: str = attrs.field(default="lubrication", validator=attrs.validators.in_(DAMPINGS))
     relaxation_time: float = attrs.field(default=1e-3, validator=_nonneg)
     relaxation_time_tan: float = attrs.field(default=0.0, validator=_nonneg)
@@ -130,7 +139,8 @@ class NormalContact(Interaction):
     dt applies the factor to the power dt/ADAPT_DT, so the adaptation does not depend on the
     step) k_n is multiplied by ``min(max_overlap / (0.5 target), 1.05)`` when the largest
     overlap exceeds half the target, and by 0.9995 when it is under a quarter of it, so the largest overlap is held
-    near half the target (2% of a by default) with room for fluctuations above it. It never falls below
+    near half the target (by default 0.1% of a where lubrication or dashpots resist the contacts,
+    2% where drag alone does; :attr:`target_overlap`) with room for fluctuations above it. It never falls below
     ``kn_floor``, half of ``(v_rotor + ||L|| a_max) / target`` with ``v_rotor`` the surface speed of a
     free rotor (``ActiveTorque.surface_speed``): in a dilute suspension the overlaps
     stay small between rare collisions and k_n would otherwise decay until a collision of fast
@@ -156,6 +166,22 @@ class NormalContact(Interaction):
         if self.spec.damping == "relaxation_time":
             return any(c > 0 for c in self.dashpot_factors())
         return self.spec.gamma_n > 0 or getattr(self.spec, "gamma_t", 0.0) > 0
+
+    @property
+    def target_overlap(self) -> float:
+        """The overlap target of the automatic stiffness: the spec's, or by default
+        :data:`TARGET_RESISTED` where the scene resists contacts with pair resistance and
+        :data:`TARGET_DRAG` where drag alone does (docs/convergence.md: with lubrication the
+        rheology and Z converge in k_n only near 0.1%, and stiff springs cost little there; with
+        drag alone the explicit spring bound makes the cost grow like k_n)."""
+        v = self.spec.target_overlap
+        return v if v is not None else (TARGET_RESISTED if self.sim.uses_pair_resistance else TARGET_DRAG)
+
+    @property
+    def target_stretch(self) -> float:
+        """The stretch target of the automatic stiffness (as :attr:`target_overlap`)."""
+        v = getattr(self.spec, "target_stretch", None)
+        return v if v is not None else (TARGET_RESISTED if self.sim.uses_pair_resistance else TARGET_DRAG)
 
     @property
     def scaled(self) -> bool:
@@ -259,9 +285,9 @@ class NormalContact(Interaction):
             w = ctx_new.time - ctx.time if ctx_new.time > ctx.time else 0.0
             w /= ADAPT_DT
             k = self.sim.state.extra[f"{self.name}.k"]
-            k[0] = max(k[0] * _adapt(max_ov, self.spec.target_overlap) ** w, self.kn_floor(ctx))
+            k[0] = max(k[0] * _adapt(max_ov, self.target_overlap) ** w, self.kn_floor(ctx))
             if self.frictional:
-                k[1] *= _adapt(max_xi, self.spec.target_stretch) ** w
+                k[1] *= _adapt(max_xi, self.target_stretch) ** w
 
     def kn_floor(self, ctx) -> float:
         """The automatic mode never lets k_n fall below this when drag alone resists the
@@ -272,7 +298,7 @@ class NormalContact(Interaction):
         if self.sim.uses_pair_resistance:
             return 0.0
         v = max([i.surface_speed(ctx) for i in self.sim.interactions if i is not self], default=0.0)
-        return K.kn_floor(v, _norm2(ctx.L) * float(ctx.radius.max()), self.spec.target_overlap)
+        return K.kn_floor(v, _norm2(ctx.L) * float(ctx.radius.max()), self.target_overlap)
 
     def max_relaxation_rate(self, ctx) -> float:
         """Where drag alone resists the contacts (no pair resistance in the scene), the
