@@ -44,7 +44,7 @@ AXES = {
     "initial state": ["default", "rsa", "compress"],
 }
 TIGHTEST = {"stiffness": ["auto0.5pct", "kn1e5"], "step bound": ["md2e-3"], "delta": ["delta1e-4"]}
-LABEL = {"default": "default (continuous model, auto 2%, 1e-2, delta 1e-3, relax)",
+LABEL = {"default": "baseline (continuous model, auto 2%, 1e-2, delta 1e-3, relax)",
          "study_tn1e-3": "study's model t_n = 1e-3", "study_tn1e-2": "study's model t_n = 1e-2",
          "study_tn0": "study's model t_n = 0", "auto1pct": "auto 1%", "auto0.5pct": "auto 0.5%", "auto0.2pct": "auto 0.2%", "auto0.1pct": "auto 0.1%",
          "kn1e4": "k_n = 1e4 fixed", "kn1e5": "k_n = 1e5 fixed", "md5e-3": "max_displacement 5e-3",

@@ -35,7 +35,11 @@ SCENE = ROOT / "examples" / "demo.toml"
 FC = "interactions.frictional_contact."
 STUDY = [f"{FC}damping=relaxation_time", f"{FC}stiffness_scaling=mean_radius"]
 
-#: one knob changed at a time (scene overrides); "default" is the scene as shipped
+#: the study's baseline: the demo scene with the automatic stiffness at 2% (the default when the
+#: study ran; the default is now 0.1% with lubrication, chosen by this study)
+BASE = [f"{FC}target_overlap=0.02", f"{FC}target_stretch=0.02"]
+
+#: one knob changed at a time (scene overrides, after BASE); "default" is the baseline
 VARIANTS: dict[str, list[str]] = {
     "default": [],
     # (a) contact model: the study's (LF_DEM's relaxation-time dashpot) at three t_n
@@ -72,9 +76,9 @@ def runs() -> dict[str, list[str]]:
     out = {}
     for v, over in VARIANTS.items():
         for seed in SEEDS:
-            out[f"stripe_{v}_s{seed}"] = STRIPES + [f"system.seed={seed}"] + over
+            out[f"stripe_{v}_s{seed}"] = STRIPES + [f"system.seed={seed}"] + BASE + over
         for tag, torque in TORQUES.items():
-            out[f"rheo_{v}_{tag}"] = RHEOLOGY + [f"interactions.active_torque.torque={torque:g}"] + over
+            out[f"rheo_{v}_{tag}"] = RHEOLOGY + [f"interactions.active_torque.torque={torque:g}"] + BASE + over
     return out
 
 
