@@ -157,7 +157,6 @@ class Simulation:
                     f"{', '.join(bad)}: a protocol of strain never advances in flow '{flow.name}' (the "
                     "strain stays 0): give it as a protocol of time, of = \"time\""
                 )
-        self._landing = None
         box0 = self.state.box
         box1 = flow.prepare_box(box0)
         if box1 is not box0:
@@ -316,6 +315,8 @@ class Simulation:
         return v
 
     def _choose_dt(self, ctx, delta, remaining):
+        """``(dt, landing)``: the step, and ``("strain" | "time", value)`` when it ends on a
+        protocol breakpoint (the clock is then set to it exactly), else None."""
         v = self._speed(ctx, delta)
         dt = self.integrator.choose_dt(v, self._relaxation_rate(ctx))
         if not math.isfinite(dt):
@@ -328,11 +329,10 @@ class Simulation:
         # land on the next protocol breakpoint (a step change of the rate or the torque):
         # a step that would reach it (to round-off) or cross it ends exactly on it, and the
         # clock is set to the breakpoint, so the next step starts on the new value
-        self._landing = None
         bp = self._next_breakpoint(ctx)
         if bp is not None and policy.lands_on(bp[0], dt):
-            dt, self._landing = bp[0], bp[1:]
-        return dt
+            return bp[0], bp[1:]
+        return dt, None
 
     def _relaxation_rate(self, ctx) -> float:
         """The fastest relaxation rate of the explicit forces, the largest any interaction
@@ -372,8 +372,9 @@ class Simulation:
                 best = (dt, p.of, ahead[0])
         return best
 
-    def _advance_positions(self, st: State, delta: np.ndarray, dt: float, rate: float) -> State:
-        """New state after a step of ``dt`` with disturbance velocities ``delta`` (not in place)."""
+    def _advance_positions(self, st: State, delta: np.ndarray, dt: float, rate: float, landing=None) -> State:
+        """New state after a step of ``dt`` with disturbance velocities ``delta`` (not in place);
+        with a ``landing`` (clock, value) the clock is set exactly on the breakpoint."""
         d = delta.reshape(-1, 3)
         box = st.box
         # pc: the disturbance displacement is taken in the cell at mid-step, x_new =
@@ -403,6 +404,8 @@ class Simulation:
         new.step = st.step + 1
         if M is not None and self.neighbors is not None:
             self.neighbors.invalidate()
+        if landing is not None:
+            setattr(new, landing[0], landing[1])  # exactly on the breakpoint
         return new
 
     def step(self, remaining: float | None = None) -> None:
@@ -410,15 +413,13 @@ class Simulation:
         st = self.state
         ctx = self.context()
         delta = self.solve_velocities(ctx, self.delta)
-        dt = self._choose_dt(ctx, delta, remaining)
+        dt, landing = self._choose_dt(ctx, delta, remaining)
         ctx.dt = dt
         if self.integrator.integrator == "pc":
-            dt, ctx_p, delta_p = self._predict_accepted(st, ctx, delta, dt)
+            dt, landing, ctx_p, delta_p = self._predict_accepted(st, ctx, delta, dt, landing)
             ctx.dt = dt
             delta0, delta = delta, 0.5 * (delta + delta_p)
-        new = self._advance_positions(st, delta, dt, ctx.rate)
-        if self._landing is not None:
-            setattr(new, self._landing[0], self._landing[1])  # exactly on the breakpoint
+        new = self._advance_positions(st, delta, dt, ctx.rate, landing)
         ctx_new = self.context(new, refresh_pairs=False)
         for inter in self.interactions:
             if inter.stateful:
@@ -431,13 +432,11 @@ class Simulation:
         self.delta = delta
         self.steps_run += 1
 
-    def _predict(self, st, ctx, delta, dt):
+    def _predict(self, st, ctx, delta, dt, landing):
         """The predictor: Euler to the end of the step and a solve there (state restored)."""
         saved = [inter.save_state() if inter.stateful else None for inter in self.interactions]
         try:
-            pred = self._advance_positions(st, delta, dt, ctx.rate)
-            if self._landing is not None:
-                setattr(pred, self._landing[0], self._landing[1])
+            pred = self._advance_positions(st, delta, dt, ctx.rate, landing)
             # the corrector belongs to this step: protocols at their limit from below
             ctx_p = self.context(pred, refresh_pairs=False, side="left")
             ctx_p.step = ctx.step  # part of the step in progress (diagnostics name this step)
@@ -451,29 +450,30 @@ class Simulation:
                     inter.restore_state(sv)
         return ctx_p, delta_p
 
-    def _predict_accepted(self, st, ctx, delta, dt):
+    def _predict_accepted(self, st, ctx, delta, dt, landing):
         """Predictor with step rejection (adaptive steps only): the step is bounded by the
         speeds at its start, but contacts forming during the step can make the motion at
         its end much faster (an explicit scheme across a stiff spring). If the predicted
         state moves faster than the bound allows for this dt (by more than 2x), or its
-        overlap exceeds the hard bound, the step is retried shorter."""
+        overlap exceeds the hard bound, the step is retried shorter (and no longer lands on a
+        breakpoint). Returns ``(dt, landing, ctx_p, delta_p)``."""
         adaptive = self.integrator.dt is None
         for attempt in range(policy.MAX_ATTEMPTS):
             try:
-                ctx_p, delta_p = self._predict(st, ctx, delta, dt)
+                ctx_p, delta_p = self._predict(st, ctx, delta, dt, landing)
             except SimulationError as err:
                 if not adaptive or err.kind != "overlap" or attempt == policy.MAX_ATTEMPTS - 1:
                     raise
-                dt, self._landing = 0.5 * dt, None
+                dt, landing = 0.5 * dt, None
                 continue
             if not adaptive:
-                return dt, ctx_p, delta_p
+                return dt, landing, ctx_p, delta_p
             v_p = self._speed(ctx_p, delta_p)
             if policy.prediction_accepted(v_p, dt, self.integrator.max_displacement):
-                return dt, ctx_p, delta_p
-            dt, self._landing = policy.retry_dt(v_p, self.integrator.max_displacement, self._relaxation_rate(ctx)), None
+                return dt, landing, ctx_p, delta_p
+            dt, landing = policy.retry_dt(v_p, self.integrator.max_displacement, self._relaxation_rate(ctx)), None
             self._check_dt_min(ctx, delta_p, dt, v_p)
-        return dt, ctx_p, delta_p
+        return dt, landing, ctx_p, delta_p
 
     def _target_reached(self, strain, time, steps, start_step):
         st = self.state
