@@ -128,7 +128,7 @@ def main(ns):
             c = time.process_time()
             kernel(*args)
             acc["cpu"] += time.process_time() - c
-            acc["steps"] += int(args[-2][0])
+            acc["steps"] += int(args[-1].out_i[0])  # the Report: steps done
 
         sim.run(strain=sim.state.strain + 0.02)  # warm segment
         FP.K.pc_steps = timed_kernel

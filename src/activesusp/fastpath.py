@@ -161,13 +161,18 @@ class FusedContactSteps:
         out = np.zeros(3, dtype=np.int64)
         out_f = np.zeros(2)
         integ = sim.integrator
-        K.pc_steps(new.pos, new.image, new.angle, new.vel, new.omega, delta, h, st.radius, ctx.pi, ctx.pj,
-                   stretch, k, F0, T0, drag, float(ctx.rate), self.frictional, mu, c.spec.stiffness == "auto",
-                   float(c.target_overlap), target_stretch, float(c.kn_floor(ctx)), nl.reference_positions, nl.reference_cell_inverse,
-                   float(nl.cutoff + nl.skin), float(nl.skin), float(integ.dt or 0.0),
-                   float(integ.max_displacement), float(integ.dt_min), float(integ.dt_max), float(sim.max_overlap),
-                   clock, step, float(strain_target), float(time_target), float(clock_due), self.quiescent,
-                   int(max_steps), prev_pos, prev_h, prev_clock, out, out_f)
+        K.pc_steps(
+            K.Particles(new.pos, new.image, new.angle, new.vel, new.omega, delta, h),
+            K.OneBody(st.radius, F0, T0, drag, float(ctx.rate)),
+            K.Contact(ctx.pi, ctx.pj, stretch, k, self.frictional, mu, c.spec.stiffness == "auto",
+                      float(c.target_overlap), target_stretch, float(c.kn_floor(ctx))),
+            K.ListReference(nl.reference_positions, nl.reference_cell_inverse, float(nl.cutoff + nl.skin),
+                            float(nl.skin)),
+            K.StepControl(float(integ.dt or 0.0), float(integ.max_displacement), float(integ.dt_min),
+                          float(integ.dt_max), float(sim.max_overlap)),
+            K.Clock(clock, step, float(strain_target), float(time_target), float(clock_due), self.quiescent,
+                    int(max_steps)),
+            K.Report(prev_pos, prev_h, prev_clock, out, out_f))
         done, stop = int(out[0]), int(out[1])
         self.chunk_max_overlap = float(out_f[0]) if done else 0.0
         self.retries += int(out_f[1])

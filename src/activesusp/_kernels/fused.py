@@ -34,6 +34,7 @@ Return codes of :func:`pc_steps` (``out_i[2]``): 0 the step budget ``max_steps``
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
@@ -159,13 +160,34 @@ def _displacement_since(pos, h, s0_list):
     return math.sqrt(m)
 
 
+#: the particles and the cell, updated in place: pos (N, 2) wrapped, image (N, 2) int64, angle
+#: (N,), vel (N, 2), omega (N,), delta (3N,) the mean velocities of the last step, h (2, 2)
+Particles = namedtuple("Particles", "pos image angle vel omega delta h")
+#: the one-body part (constant without protocols): radius (N,), F0 (N, 2) / T0 (N,) the
+#: right-hand side, drag (N, 3) the diagonal resistance, rate
+OneBody = namedtuple("OneBody", "radius F0 T0 drag rate")
+#: the contact law: the pairs pi, pj (P,), stretch (P, 2) aligned with them (updated in place),
+#: k (2,) = (k_n, k_t) (updated in place), frictional, mu, auto, the targets, floor (k_n's bound)
+Contact = namedtuple("Contact", "pi pj stretch k frictional mu auto target_overlap target_stretch floor")
+#: the neighbour list's reference: s0 (N, 2) fractional positions and h0inv (2, 2) at the last
+#: build, r_list = cutoff + skin, skin
+ListReference = namedtuple("ListReference", "s0 h0inv r_list skin")
+#: the step control: dt_fixed (> 0: a fixed step, 0: adaptive), max_displacement, dt_min,
+#: dt_max, max_overlap (the hard bound)
+StepControl = namedtuple("StepControl", "dt_fixed max_displacement dt_min dt_max max_overlap")
+#: the clock (in place: clock (time, strain, dt of the last step), step (1,)) and the stops
+Clock = namedtuple("Clock", "clock step strain_target time_target clock_due quiescent max_steps")
+#: what the loop reports: the start of the last step (prev_pos, prev_h, prev_clock), out_i,
+#: out_f (below)
+Report = namedtuple("Report", "prev_pos prev_h prev_clock out_i out_f")
+
+
 @njit(cache=True)
-def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, stretch_io, k_io,
-             F0, T0, drag, rate, frictional, mu, auto, target_overlap, target_stretch, floor,
-             s0_list, h0inv_list, r_list, skin, dt_fixed, max_displacement, dt_min, dt_max, max_overlap,
-             clock_io, step_io, strain_target, time_target, clock_due, quiescent, max_steps,
-             prev_pos, prev_h, prev_clock, out_i, out_f):
-    """Up to ``max_steps`` predictor-corrector steps of a diagonal contact scene, in place.
+def pc_steps(particles, one_body, contact, reference, control, clock, report):
+    """Up to ``max_steps`` predictor-corrector steps of a diagonal contact scene, in place. The
+    arguments are the named tuples above (:class:`Particles`, :class:`OneBody`,
+    :class:`Contact`, :class:`ListReference`, :class:`StepControl`, :class:`Clock`,
+    :class:`Report`).
 
     State (updated in place): pos (N, 2) wrapped, image (N, 2) int64, angle, vel (N, 2),
     omega (N,), delta_out (3N,) the mean velocities of the last step, h_io (2, 2) the cell,
@@ -182,6 +204,13 @@ def pc_steps(pos, image, angle, vel, omega, delta_out, h_io, radius, pi, pj, str
     out_f[0] = the largest overlap (relative to the smaller radius) at the end of any step
     taken, out_f[1] = the number of predictor retries (rejected predictions).
     """
+    pos, image, angle, vel, omega, delta_out, h_io = particles
+    radius, F0, T0, drag, rate = one_body
+    pi, pj, stretch_io, k_io, frictional, mu, auto, target_overlap, target_stretch, floor = contact
+    s0_list, h0inv_list, r_list, skin = reference
+    dt_fixed, max_displacement, dt_min, dt_max, max_overlap = control
+    clock_io, step_io, strain_target, time_target, clock_due, quiescent, max_steps = clock
+    prev_pos, prev_h, prev_clock, out_i, out_f = report
     n = pos.shape[0]
     L = np.zeros((2, 2))
     L[0, 1] = rate
