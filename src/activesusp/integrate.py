@@ -38,10 +38,24 @@ import numpy as np
 from ._validators import positive_or_none as _positive_or_none
 
 # the step policy (sizes, rejection, landing, targets): defined once, as plain numba functions
-# that the generic step and the compiled loops both call
-from ._kernels.policy import (ACCEPT_FACTOR, LAND_RTOL, MAX_ATTEMPTS, STIFF_DT, TARGET_RTOL,  # noqa: F401,E402
-                              TILT_LIMIT, adaptive_dt, lands_on, prediction_accepted, reached, remaining_time,
-                              retry_dt, shortens, stiff_dt)
+# that the compiled loops call; the generic (Python) step calls the same functions' Python
+# bodies (``py_func``: the same source and IEEE arithmetic, without a dispatch per call)
+from ._kernels import policy as _policy  # noqa: E402
+from ._kernels.policy import ACCEPT_FACTOR, LAND_RTOL, MAX_ATTEMPTS, STIFF_DT, TARGET_RTOL, TILT_LIMIT  # noqa: F401,E402
+
+
+def _python(f):
+    return getattr(f, "py_func", f)
+
+
+stiff_dt = _python(_policy.stiff_dt)
+adaptive_dt = _python(_policy.adaptive_dt)
+prediction_accepted = _python(_policy.prediction_accepted)
+retry_dt = _python(_policy.retry_dt)
+shortens = _python(_policy.shortens)
+lands_on = _python(_policy.lands_on)
+reached = _python(_policy.reached)
+remaining_time = _python(_policy.remaining_time)
 
 
 @attrs.frozen
