@@ -20,7 +20,7 @@ clipped to ``[dt_min, dt_max]``. Where drag alone resists the relative motion of
 (no pair resistance in the scene) the step also keeps ``lambda dt <= 1.5`` for the fastest
 spring relaxation rate ``lambda`` the interactions report (``max_relaxation_rate``; contact
 springs: ``max(2 k_n, 3.5 k_t) / a_min``): both schemes are stable for ``lambda dt < 2``, and a
-stiff tangential spring stepped past it oscillates (``Simulation._relaxation_rate``).
+stiff tangential spring stepped past it oscillates (``Stepper._relaxation_rate``).
 
 The rules are defined once, in ``_kernels/policy.py``, and re-exported here: the generic step
 (``Simulation.step``) and the compiled loop (``_kernels/fused.py``) call the same functions

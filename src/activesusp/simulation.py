@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import math
 import signal
 import time as _time
@@ -14,8 +13,7 @@ import numpy as np
 from .errors import RunTerminated, SimulationError  # noqa: F401 (re-exported)
 from .flows import Flow
 from . import integrate as policy
-from .integrate import IntegratorSpec, translation_speed
-from ._kernels.cells import norm2 as _norm2
+from .integrate import IntegratorSpec
 from .interactions import Interaction
 from .protocol import Protocol
 from .state import State
@@ -177,6 +175,9 @@ class Simulation:
             self.neighbors.restore(state.extra)
         self.uses_pair_resistance = any(i.has_pair_resistance() for i in self.interactions)
         self.solver = self._make_solver(solver)
+        from .stepper import Stepper
+
+        self.stepper = Stepper(self)
         self.ctx: StepContext | None = None
         self.delta: np.ndarray = np.zeros(3 * state.n)
         self.wall_time = 0.0
@@ -305,175 +306,9 @@ class Simulation:
         )
 
     # ----------------------------------------------------------------------------------------
-    def _speed(self, ctx, delta) -> float:
-        """The relative speed the step must resolve (see integrate.py)."""
-        v = translation_speed(delta)
-        for inter in self.interactions:
-            v = max(v, inter.max_slip_speed(ctx, delta))
-        if self.pairwise:
-            v += _norm2(ctx.L) * float(ctx.radius.max())
-        return v
-
-    def _choose_dt(self, ctx, delta, remaining):
-        """``(dt, landing)``: the step, and ``("strain" | "time", value)`` when it ends on a
-        protocol breakpoint (the clock is then set to it exactly), else None."""
-        v = self._speed(ctx, delta)
-        dt = self.integrator.choose_dt(v, self._relaxation_rate(ctx))
-        if not math.isfinite(dt):
-            raise SimulationError(f"step {ctx.step}: non-finite velocities", step=ctx.step, kind="nan")
-        self._check_dt_min(ctx, delta, dt, v)
-        if remaining is not None and policy.shortens(remaining, dt):
-            # shorten the last step to land on the target (a step within round-off of the
-            # remainder is kept whole, so an interrupted run takes the same steps)
-            dt = remaining
-        # land on the next protocol breakpoint (a step change of the rate or the torque):
-        # a step that would reach it (to round-off) or cross it ends exactly on it, and the
-        # clock is set to the breakpoint, so the next step starts on the new value
-        bp = self._next_breakpoint(ctx)
-        if bp is not None and policy.lands_on(bp[0], dt):
-            return bp[0], bp[1:]
-        return dt, None
-
-    def _relaxation_rate(self, ctx) -> float:
-        """The fastest relaxation rate of the explicit forces, the largest any interaction
-        reports (``max_relaxation_rate``; 0 = none): the step keeps lambda dt <= STIFF_DT."""
-        lam = 0.0
-        for inter in self.interactions:
-            lam = max(lam, inter.max_relaxation_rate(ctx))
-        return lam
-
-    def _check_dt_min(self, ctx, delta, dt, v):
-        if self.integrator.dt is None and dt < self.integrator.dt_min:
-            k = int(np.argmax(np.abs(delta.reshape(-1, 3)).sum(axis=1)))
-            raise SimulationError(
-                f"step {ctx.step} (strain {ctx.strain:.6g}): the adaptive step {dt:.3g} fell below "
-                f"run.dt_min={self.integrator.dt_min:g} (fastest particle {k}, speed {v:.3g}); the "
-                "motion is too fast to resolve: lower the contact stiffness or the torque, or "
-                "raise run.max_displacement / lower run.dt_min",
-                step=ctx.step, particles=[k], kind="dt_min",
-            )
-
-    def _next_breakpoint(self, ctx):
-        """``(dt, clock, value)`` of the nearest protocol breakpoint ahead, or None."""
-        best = None
-        speed = abs(ctx.rate)
-        for _, p in self._protocols:
-            x = ctx.strain if p.of == "strain" else ctx.time
-            ahead = [b for b in p.breakpoints() if b > x]
-            if not ahead:
-                continue
-            if p.of == "strain":
-                if speed == 0.0:
-                    continue
-                dt = (ahead[0] - x) / speed
-            else:
-                dt = ahead[0] - x
-            if best is None or dt < best[0]:
-                best = (dt, p.of, ahead[0])
-        return best
-
-    def _advance_positions(self, st: State, delta: np.ndarray, dt: float, rate: float, landing=None) -> State:
-        """New state after a step of ``dt`` with disturbance velocities ``delta`` (not in place);
-        with a ``landing`` (clock, value) the clock is set exactly on the breakpoint."""
-        d = delta.reshape(-1, 3)
-        box = st.box
-        # pc: the disturbance displacement is taken in the cell at mid-step, x_new =
-        # expm(L dt) x + expm(L dt/2) Delta dt, second order (taking it in the start cell,
-        # expm(L dt) (x + Delta dt), leaves an error L Delta dt^2 / 2 per step: a first-order
-        # scheme whenever the flow has a gradient). Euler keeps the start cell.
-        mid = self.flow.deform(box, rate, 0.5 * dt) if self.integrator.integrator == "pc" else box
-        s = box.fractional(st.pos) + mid.fractional(d[:, :2]) * dt
-        deformed = self.flow.deform(box, rate, dt)
-        x = deformed.cartesian(s)
-        new_box, M = self.flow.reduce(deformed)
-        image = st.image
-        if M is not None:
-            # h_new = h_def @ M: images transform as n -> M^-1 n (M unimodular integer)
-            Minv = np.rint(np.linalg.inv(M)).astype(np.int64)
-            image = image @ Minv.T
-        wrapped, shift = new_box.wrap(x)
-        L = self.flow.gradient(rate)
-        omega_inf = 0.5 * (L[1, 0] - L[0, 1])
-        new = copy.copy(st)  # shallow: radius, typeid and extra are shared (no re-validation)
-        new.pos, new.box, new.image = wrapped, new_box, image + shift
-        new.angle = st.angle + (omega_inf + d[:, 2]) * dt
-        new.vel = st.pos @ L.T + d[:, :2]
-        new.omega = omega_inf + d[:, 2]
-        new.time = st.time + dt
-        new.strain = st.strain + self.flow.strain_increment(rate, dt)
-        new.step = st.step + 1
-        if M is not None and self.neighbors is not None:
-            self.neighbors.invalidate()
-        if landing is not None:
-            setattr(new, landing[0], landing[1])  # exactly on the breakpoint
-        return new
-
     def step(self, remaining: float | None = None) -> None:
-        """One time step (see :meth:`run` for the order)."""
-        st = self.state
-        ctx = self.context()
-        delta = self.solve_velocities(ctx, self.delta)
-        dt, landing = self._choose_dt(ctx, delta, remaining)
-        ctx.dt = dt
-        if self.integrator.integrator == "pc":
-            dt, landing, ctx_p, delta_p = self._predict_accepted(st, ctx, delta, dt, landing)
-            ctx.dt = dt
-            delta0, delta = delta, 0.5 * (delta + delta_p)
-        new = self._advance_positions(st, delta, dt, ctx.rate, landing)
-        ctx_new = self.context(new, refresh_pairs=False)
-        for inter in self.interactions:
-            if inter.stateful:
-                if self.integrator.integrator == "pc":  # Heun for the histories too (second order)
-                    inter.advance_corrected(ctx, ctx_p, ctx_new, delta0, delta_p, dt)
-                else:
-                    inter.advance(ctx, ctx_new, delta, dt)
-        self.state = new
-        self.ctx = ctx
-        self.delta = delta
-        self.steps_run += 1
-
-    def _predict(self, st, ctx, delta, dt, landing):
-        """The predictor: Euler to the end of the step and a solve there (state restored)."""
-        saved = [inter.save_state() if inter.stateful else None for inter in self.interactions]
-        try:
-            pred = self._advance_positions(st, delta, dt, ctx.rate, landing)
-            # the corrector belongs to this step: protocols at their limit from below
-            ctx_p = self.context(pred, refresh_pairs=False, side="left")
-            ctx_p.step = ctx.step  # part of the step in progress (diagnostics name this step)
-            for inter in self.interactions:
-                if inter.stateful:
-                    inter.advance(ctx, ctx_p, delta, dt)
-            delta_p = self.solve_velocities(ctx_p, delta)
-        finally:
-            for inter, sv in zip(self.interactions, saved):
-                if inter.stateful:
-                    inter.restore_state(sv)
-        return ctx_p, delta_p
-
-    def _predict_accepted(self, st, ctx, delta, dt, landing):
-        """Predictor with step rejection (adaptive steps only): the step is bounded by the
-        speeds at its start, but contacts forming during the step can make the motion at
-        its end much faster (an explicit scheme across a stiff spring). If the predicted
-        state moves faster than the bound allows for this dt (by more than 2x), or its
-        overlap exceeds the hard bound, the step is retried shorter (and no longer lands on a
-        breakpoint). Returns ``(dt, landing, ctx_p, delta_p)``."""
-        adaptive = self.integrator.dt is None
-        for attempt in range(policy.MAX_ATTEMPTS):
-            try:
-                ctx_p, delta_p = self._predict(st, ctx, delta, dt, landing)
-            except SimulationError as err:
-                if not adaptive or err.kind != "overlap" or attempt == policy.MAX_ATTEMPTS - 1:
-                    raise
-                dt, landing = 0.5 * dt, None
-                continue
-            if not adaptive:
-                return dt, landing, ctx_p, delta_p
-            v_p = self._speed(ctx_p, delta_p)
-            if policy.prediction_accepted(v_p, dt, self.integrator.max_displacement):
-                return dt, landing, ctx_p, delta_p
-            dt, landing = policy.retry_dt(v_p, self.integrator.max_displacement, self._relaxation_rate(ctx)), None
-            self._check_dt_min(ctx, delta_p, dt, v_p)
-        return dt, landing, ctx_p, delta_p
+        """One generic time step (:class:`~activesusp.stepper.Stepper`; :meth:`run` gives the order)."""
+        self.stepper.step(remaining)
 
     def _target_reached(self, strain, time, steps, start_step):
         st = self.state

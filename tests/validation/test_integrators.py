@@ -176,7 +176,7 @@ def test_euler_is_first_order_for_a_sheared_pair(frictional):
 def test_pc_is_second_order_for_a_squeezed_frictionless_pair():
     """Heun on the squeezed pair with a fixed-stiffness normal contact, in simple shear: the
     separation error falls as dt^2. (Before the mid-step-cell displacement of
-    Simulation._advance_positions this was order 1.00 with an error larger than Euler's,
+    Stepper._advance_positions this was order 1.00 with an error larger than Euler's,
     2.8e-4 at dt = 1e-3: positions advance in fractional coordinates of the deforming cell,
     where the rate is h(t)^-1 Delta(t), and taking it in the start cell is an
     O(L Delta dt^2) error per step.)"""

@@ -117,7 +117,7 @@ def _speed(pi, pj, rij, dist, radius, delta, L, frictional, affine, vmax):
 
 @njit(cache=True)
 def _advance(pos, h, delta, dt, rate, wrapped, shift):
-    """Positions after a predictor-corrector step of ``dt`` (Simulation._advance_positions):
+    """Positions after a predictor-corrector step of ``dt`` (Stepper._advance_positions):
     ``s = h^-1 x + h_mid^-1 Delta dt`` in the cell at mid-step, ``x = h_end s``, then wrapped
     into the end cell as Box.wrap does (``shift``: the image change). Returns the end cell."""
     hinv = _inv2(h)
@@ -304,7 +304,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report):
             stop = STOP_GENERIC  # the shortened last step
             out_i[2] = 6
             break
-        # --- predictor, with the step rejection of Simulation._predict_accepted ---------------
+        # --- predictor, with the step rejection of Stepper._predict_accepted ---------------
         # (a predicted overlap beyond the hard bound halves dt; a predicted speed that the
         # step does not resolve (by more than 2x) shortens it to max_displacement / v_p)
         reason = 0

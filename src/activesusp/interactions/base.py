@@ -155,7 +155,7 @@ class Interaction:
 
     def max_relaxation_rate(self, ctx) -> float:
         """The largest relaxation rate (1/time) of this interaction's explicit forces, for the
-        step's stability bound (Simulation._relaxation_rate, lambda dt <= STIFF_DT); 0 = no bound."""
+        step's stability bound (Stepper._relaxation_rate, lambda dt <= STIFF_DT); 0 = no bound."""
         return 0.0
 
     def gap_regularization(self) -> float | None:
