@@ -529,6 +529,17 @@ def _jo_strain(nx, ny, rx, ry, ai, aj, k_x, k_y, be_i, be_j, L):
 
 
 @njit(cache=True)
+def _jo_pair(p, pi, pj, rij, dist, radius, cn, ct):
+    """``(i, j, a_i, a_j, coefficients, n_x, n_y)`` of a pair p in contact, for the study's dashpot."""
+    i = pi[p]
+    j = pj[p]
+    ai = radius[i]
+    aj = radius[j]
+    d = dist[p]
+    return i, j, ai, aj, coefficients(ai, aj, cn, ct), rij[p, 0] / d, rij[p, 1] / d
+
+
+@njit(cache=True)
 def jo_dashpot_blocks(pi, pj, rij, dist, radius, cn, ct, L, blocks, F, T):
     r"""Add the study's contact dashpot of overlapping pairs (h < 0): pair blocks and their
     affine right-hand side (docs/contact_models.md; LF_DEM ContactDashpot.cpp:65-441).
@@ -547,16 +558,9 @@ def jo_dashpot_blocks(pi, pj, rij, dist, radius, cn, ct, L, blocks, F, T):
     L (2, 2); blocks (P, 6, 6), F (N, 2), T (N,) accumulated in place.
     """
     for p in range(pi.shape[0]):
-        i = pi[p]
-        j = pj[p]
-        ai = radius[i]
-        aj = radius[j]
-        d = dist[p]
-        if d - ai - aj >= 0.0:
+        if dist[p] - radius[pi[p]] - radius[pj[p]] >= 0.0:
             continue
-        co = coefficients(ai, aj, cn, ct)
-        nx = rij[p, 0] / d
-        ny = rij[p, 1] / d
+        i, j, ai, aj, co, nx, ny = _jo_pair(p, pi, pj, rij, dist, radius, cn, ct)
         _block(co[0], co[1], co[2], co[3], co[4], co[5], co[6], nx, ny, blocks[p])
         fx, fy, ti, tj = _jo_strain(nx, ny, rij[p, 0], rij[p, 1], ai, aj, co[0], co[1], co[2], co[3], L)
         F[i, 0] += fx
@@ -578,16 +582,9 @@ def jo_dashpot_pair_forces(pi, pj, rij, dist, radius, cn, ct, L, delta):
     blk = np.empty((6, 6))
     v = np.empty(6)
     for p in range(P):
-        i = pi[p]
-        j = pj[p]
-        ai = radius[i]
-        aj = radius[j]
-        d = dist[p]
-        if d - ai - aj >= 0.0:
+        if dist[p] - radius[pi[p]] - radius[pj[p]] >= 0.0:
             continue
-        co = coefficients(ai, aj, cn, ct)
-        nx = rij[p, 0] / d
-        ny = rij[p, 1] / d
+        i, j, ai, aj, co, nx, ny = _jo_pair(p, pi, pj, rij, dist, radius, cn, ct)
         blk[:, :] = 0.0
         _block(co[0], co[1], co[2], co[3], co[4], co[5], co[6], nx, ny, blk)
         for c in range(3):

@@ -96,34 +96,21 @@ class NormalContactSpec:
 
 
 @attrs.frozen
-class FrictionalContactSpec:
-    """Frictional contact: normal contact plus the tangential spring.
+class FrictionalContactSpec(NormalContactSpec):
+    """Frictional contact: normal contact (every field of :class:`NormalContactSpec`) plus the
+    tangential spring.
 
-    kn, gamma_n, stiffness, target_overlap : as for normal contact.
     kt : tangential stiffness (default 0: kt = kn / 2, the ratio used by Mari et al. 2014).
     gamma_t : tangential dashpot (implicit).
     mu : Coulomb friction coefficient (inf = never slides, the study's model).
     target_stretch : the stretch bound of the automatic mode (relative to the smaller radius);
         None (default): as target_overlap.
-    damping, relaxation_time, relaxation_time_tan, stiffness_scaling : the contact model
-        (:data:`MODEL_PARAMETERS`).
     """
 
-    kn: float = attrs.field(default=2000.0, validator=_pos)
     kt: float = attrs.field(default=0.0, validator=_nonneg)
-    gamma_n: float = attrs.field(default=0.0, validator=_nonneg)
     gamma_t: float = attrs.field(default=0.0, validator=_nonneg)
     mu: float = attrs.field(default=math.inf, validator=_mu)
-    stiffness: str = attrs.field(default="auto", validator=attrs.validators.in_(("fixed", "auto")))
-    target_overlap: float | None = attrs.field(default=None, validator=_pos_or_none)
     target_stretch: float | None = attrs.field(default=None, validator=_pos_or_none)
-    damping: str = attrs.field(default="lubrication", validator=attrs.validators.in_(DAMPINGS))
-    relaxation_time: float = attrs.field(default=1e-3, validator=_nonneg)
-    relaxation_time_tan: float = attrs.field(default=0.0, validator=_nonneg)
-    stiffness_scaling: str = attrs.field(default="none", validator=attrs.validators.in_(SCALINGS))
-
-    def __attrs_post_init__(self):
-        _check_model(self)
 
 
 class NormalContact(Interaction):

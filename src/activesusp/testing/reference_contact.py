@@ -93,24 +93,29 @@ def contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, scaled=False):
     return F, T, fn, ft
 
 
-def contact_dashpot_blocks(pi, pj, rij, dist, radius, gamma_n, gamma_t, L):
-    """Return ``(blocks (P,6,6), F (N,2), T (N,))``: the Jacobian ``-d law / d V`` and
-    the affine part ``law(Delta = 0)``."""
-    N = radius.shape[0]
+def _jacobian_blocks(law, pi, pj, N):
+    """``(blocks (P,6,6), F (N,2), T (N,))`` of an affine pair law ``law(sel, delta) -> (P', 6)``
+    (``sel`` a slice of the pairs): the Jacobian ``-d law / d V`` column by column and the affine
+    part ``law(Delta = 0)`` scattered to the particles."""
     P = pi.shape[0]
     zero = np.zeros(3 * N)
-    rhs = dashpot_pair_law(pi, pj, rij, dist, radius, gamma_n, gamma_t, L, zero)
+    rhs = law(slice(None), zero)
     blocks = np.zeros((P, 6, 6))
     for p in range(P):
         for col in range(6):
             delta = zero.copy()
             k = pi[p] if col < 3 else pj[p]
             delta[3 * k + col % 3] = 1.0
-            law = dashpot_pair_law(pi[p:p + 1], pj[p:p + 1], rij[p:p + 1], dist[p:p + 1],
-                                   radius, gamma_n, gamma_t, L, delta)[0]
-            blocks[p, :, col] = -(law - rhs[p])
+            blocks[p, :, col] = -(law(slice(p, p + 1), delta)[0] - rhs[p])
     F, T = _scatter(pi, pj, rhs, N)
     return blocks, F, T
+
+
+def contact_dashpot_blocks(pi, pj, rij, dist, radius, gamma_n, gamma_t, L):
+    """Return ``(blocks (P,6,6), F (N,2), T (N,))``: the Jacobian ``-d law / d V`` and
+    the affine part ``law(Delta = 0)``."""
+    return _jacobian_blocks(lambda q, d: dashpot_pair_law(pi[q], pj[q], rij[q], dist[q], radius, gamma_n, gamma_t, L, d),
+                            pi, pj, radius.shape[0])
 
 
 def advance_stretch(pi, pj, rij_old, dist_old, rij_new, dist_new, radius, stretch, delta, L,
@@ -272,17 +277,5 @@ def jo_dashpot_law(pi, pj, rij, dist, radius, cn, ct, L, delta):
 def jo_dashpot_blocks(pi, pj, rij, dist, radius, cn, ct, L):
     """Return ``(blocks (P,6,6), F (N,2), T (N,))`` of :func:`jo_dashpot_law`: the Jacobian
     ``-d law / d V`` column by column and the affine part ``law(Delta = 0)``."""
-    N = radius.shape[0]
-    P = pi.shape[0]
-    zero = np.zeros(3 * N)
-    rhs = jo_dashpot_law(pi, pj, rij, dist, radius, cn, ct, L, zero)
-    blocks = np.zeros((P, 6, 6))
-    for p in range(P):
-        for col in range(6):
-            delta = zero.copy()
-            k = pi[p] if col < 3 else pj[p]
-            delta[3 * k + col % 3] = 1.0
-            law = jo_dashpot_law(pi[p:p + 1], pj[p:p + 1], rij[p:p + 1], dist[p:p + 1], radius, cn, ct, L, delta)[0]
-            blocks[p, :, col] = -(law - rhs[p])
-    F, T = _scatter(pi, pj, rhs, N)
-    return blocks, F, T
+    return _jacobian_blocks(lambda q, d: jo_dashpot_law(pi[q], pj[q], rij[q], dist[q], radius, cn, ct, L, d),
+                            pi, pj, radius.shape[0])
