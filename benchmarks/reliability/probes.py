@@ -21,21 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
-B = """[system]
-n = 100
-phi = 0.5
-seed = 1
-[flow]
-kind = "simple_shear"
-rate = 1.0
-[interactions.stokes_drag]
-[interactions.active_torque]
-torque = 20.0
-[run]
-strain = 0.5
-[output]
-snapshot = false
-"""
+from activesusp.testing.scenes import SCENE_B as B  # noqa: E402
 
 
 def asp(*argv, timeout=120):

@@ -23,22 +23,7 @@ from activesusp.cli import main
 from activesusp.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[2]
-SCENE_B = """
-[system]
-n = 100
-phi = 0.5
-seed = 1
-[flow]
-kind = "simple_shear"
-rate = 1.0
-[interactions.stokes_drag]
-[interactions.active_torque]
-torque = 20.0
-[run]
-strain = 0.5
-[output]
-snapshot = false
-"""
+from activesusp.testing.scenes import SCENE_B  # noqa: E402
 
 
 @pytest.fixture
