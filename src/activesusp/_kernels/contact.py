@@ -99,6 +99,19 @@ def adapt_factor(value, target):
 
 
 @njit(cache=True)
+def adapted_stiffness(kn, kt, t0, t1, max_overlap, max_stretch, target_overlap, target_stretch, floor, frictional):
+    """The automatic stiffness after a step from time ``t0`` to ``t1`` (the one rule, for the
+    generic step and the fused loop): the factors of :func:`adapt_factor` to the power
+    ``(t1 - t0) / ADAPT_DT`` (so the adaptation runs per unit time, not per step), k_n never
+    below ``floor``; k_t adapted to the stretch only with friction. Returns ``(k_n, k_t)``."""
+    w = (t1 - t0 if t1 > t0 else 0.0) / ADAPT_DT
+    kn = max(kn * adapt_factor(max_overlap, target_overlap) ** w, floor)
+    if frictional:
+        kt = kt * adapt_factor(max_stretch, target_stretch) ** w
+    return kn, kt
+
+
+@njit(cache=True)
 def kn_floor(surface_speed, affine_speed, target_overlap):
     """The lowest normal stiffness of the automatic mode, ``(v_s + v_a) / (2 target)``: a
     contact point moves at ``v ~ v_s + v_a`` (the surface speed of a free rotor plus the affine

@@ -43,7 +43,7 @@ from .policy import (MAX_ATTEMPTS, TILT_LIMIT, adaptive_dt, prediction_accepted,
                      retry_dt, shortens)
 from .cells import norm2 as _norm2
 from .cells import pair_geometry, reduced_basis, wrapped_displacement2
-from .contact import (ADAPT_DT, adapt_factor, advance_stretch, contact_springs, contact_stats, heun_stretch,
+from .contact import (adapted_stiffness, advance_stretch, contact_springs, contact_stats, heun_stretch,
                       max_slip_speed, spring_rate)
 
 STOP_BUDGET, STOP_GENERIC, STOP_TARGET, STOP_DUE = 0, 1, 2, 3
@@ -330,10 +330,8 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report):
                 continue
             kn_p, kt_p = kn, kt
             if auto:
-                w = (t_p - t if t_p > t else 0.0) / ADAPT_DT
-                kn_p = max(kn * adapt_factor(ov_p, target_overlap) ** w, floor)
-                if frictional:
-                    kt_p = kt * adapt_factor(xs_p, target_stretch) ** w
+                kn_p, kt_p = adapted_stiffness(kn, kt, t, t_p, ov_p, xs_p, target_overlap, target_stretch, floor,
+                                               frictional)
             ok, vmax_p = _solve(pi, pj, rij_p, dist_p, radius, xi_p, kn_p, kt_p, F0, T0, drag, delta_p, Fw, Tw)
             if not ok:
                 reason = 9
@@ -382,10 +380,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report):
         prev_clock[0], prev_clock[1], prev_clock[2] = t, strain, float(step)
         t_new = t + dt
         if auto:
-            w = (t_new - t if t_new > t else 0.0) / ADAPT_DT
-            kn = max(kn * adapt_factor(ov, target_overlap) ** w, floor)
-            if frictional:
-                kt *= adapt_factor(xs, target_stretch) ** w
+            kn, kt = adapted_stiffness(kn, kt, t, t_new, ov, xs, target_overlap, target_stretch, floor, frictional)
         for k in range(n):
             prev_pos[k, 0] = pos[k, 0]
             prev_pos[k, 1] = pos[k, 1]

@@ -267,14 +267,10 @@ class NormalContact(Interaction):
             )
         self.commit_history(ctx, new_hist)  # only once the step is accepted
         if self.spec.stiffness == "auto":
-            # the adaptation runs at a rate per unit time (1/|rate|), not per step, so runs
-            # with different step sizes adapt alike: the factors are per ADAPT_DT of time
-            w = ctx_new.time - ctx.time if ctx_new.time > ctx.time else 0.0
-            w /= ADAPT_DT
             k = self.sim.state.extra[f"{self.name}.k"]
-            k[0] = max(k[0] * _adapt(max_ov, self.target_overlap) ** w, self.kn_floor(ctx))
-            if self.frictional:
-                k[1] *= _adapt(max_xi, self.target_stretch) ** w
+            k[0], k[1] = _ADAPTED(float(k[0]), float(k[1]), ctx.time, ctx_new.time, float(max_ov), float(max_xi),
+                                  self.target_overlap, self.target_stretch if self.frictional else 1.0,
+                                  self.kn_floor(ctx), self.frictional)
 
     def kn_floor(self, ctx) -> float:
         """The automatic mode never lets k_n fall below this when drag alone resists the
@@ -470,9 +466,8 @@ ADAPT_DT = K.ADAPT_DT  # the time over which one adaptation factor applies (1/|r
 CAP_RTOL = 1e-9
 
 
-def _adapt(value, target):
-    """Multiplicative stiffness update per ADAPT_DT of time (see NormalContact)."""
-    return K.adapt_factor(float(value), float(target))
+#: the stiffness rule's Python body (the same source as the fused loop's, no dispatch per call)
+_ADAPTED = K.adapted_stiffness.py_func
 
 
 class FrictionalContact(NormalContact):
