@@ -467,7 +467,7 @@ CAP_RTOL = 1e-9
 
 
 #: the stiffness rule's Python body (the same source as the fused loop's, no dispatch per call)
-_ADAPTED = K.adapted_stiffness.py_func
+_ADAPTED = getattr(K.adapted_stiffness, "py_func", K.adapted_stiffness)
 
 
 class FrictionalContact(NormalContact):
