@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 import signal
 import time as _time
@@ -173,6 +174,9 @@ class Simulation:
 
             self.neighbors = NeighborList(self.cutoff, self.skin)
             self.neighbors.restore(state.extra)
+        # the neighbour list lives in self.neighbors (saved_state() puts it back for checkpoints)
+        for k in [k for k in self.state.extra if k.startswith("neighbors.")]:
+            del self.state.extra[k]
         self.uses_pair_resistance = any(i.has_pair_resistance() for i in self.interactions)
         self.solver = self._make_solver(solver)
         from .stepper import Stepper
@@ -215,6 +219,17 @@ class Simulation:
             return solve.CGSolver()
         raise ValueError(f"run.solver='{solver}' is not one of auto, diagonal, direct, cg")
 
+    def saved_state(self) -> State:
+        """The current state as a checkpoint stores it: the State with the neighbour list's
+        pairs and reference added to its ``extra`` (a new dict; the State itself is not
+        changed), so that a restart rebuilds nothing and continues bit for bit."""
+        st = self.state
+        if self.neighbors is None or self.neighbors.reference_positions is None:
+            return st
+        out = copy.copy(st)
+        out.extra = {**st.extra, **self.neighbors.export()}
+        return out
+
     @property
     def protocols(self) -> list:
         """``[(dotted name, Protocol)]``: the parameters of the flow and interactions that change
@@ -238,7 +253,6 @@ class Simulation:
         if self.neighbors is not None:
             if refresh_pairs and self.neighbors.update(st.pos, h):
                 self._pairs_version += 1
-                st.extra.update(self.neighbors.export())
             from ._kernels.cells import pair_geometry
 
             pi, pj = self.neighbors.pi, self.neighbors.pj

@@ -70,7 +70,8 @@ class Checkpointer:
     def write(self, sim, status: str = "running") -> None:
         meta = dict(self.meta(sim) if callable(self.meta) else (self.meta or {}))
         meta.update(status=status, wall_time=float(sim.wall_time), steps_run=int(sim.steps_run))
-        save_checkpoint(self.path, sim.state, meta)
+        state = sim.saved_state() if hasattr(sim, "saved_state") else sim.state
+        save_checkpoint(self.path, state, meta)
         if self.after_write is not None and status == "running":
             self.after_write(sim)
 
