@@ -14,6 +14,9 @@ import numpy as np
 
 from activesusp._kernels.cells import build_pairs, max_fractional_displacement, reduced_basis
 from activesusp._kernels.cells import norm2 as _norm2
+from activesusp._kernels.policy import list_stale
+
+_LIST_STALE = getattr(list_stale, "py_func", list_stale)  # the same rule as the fused loop
 
 __all__ = ["NeighborList", "perpendicular_heights", "lattice_heights"]
 
@@ -172,4 +175,4 @@ class NeighborList:
             return True
         d_max = max_fractional_displacement(s, self._s0, h)
         strain = _norm2(h @ self._h0inv - np.eye(2))
-        return 2.0 * d_max + strain * (self._cutoff + self._skin) > self._skin
+        return _LIST_STALE(d_max, strain, self._cutoff + self._skin, self._skin)

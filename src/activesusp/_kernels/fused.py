@@ -39,8 +39,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from .policy import (MAX_ATTEMPTS, TILT_LIMIT, adaptive_dt, prediction_accepted, reached, remaining_time,
-                     retry_dt, shortens)
+from .policy import (MAX_ATTEMPTS, TILT_LIMIT, adaptive_dt, list_stale, prediction_accepted, reached,
+                     remaining_time, retry_dt, shortens)
 from .cells import norm2 as _norm2
 from .cells import pair_geometry, reduced_basis, wrapped_displacement2
 from .contact import (adapted_stiffness, advance_stretch, contact_springs, contact_stats, heun_stretch,
@@ -260,7 +260,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report):
         for a in range(2):
             for b in range(2):
                 hh[a, b] = h[a, 0] * h0inv_list[0, b] + h[a, 1] * h0inv_list[1, b] - (1.0 if a == b else 0.0)
-        if 2.0 * d_max + _norm2(hh) * r_list > skin:
+        if list_stale(d_max, _norm2(hh), r_list, skin):
             stop = STOP_GENERIC
             out_i[2] = 2
             break

@@ -82,3 +82,12 @@ def remaining_time(strain_target, strain, strain_speed, time_target, time):
     if math.isfinite(time_target):
         rem = min(rem, time_target - time)
     return rem
+
+
+@njit(cache=True)
+def list_stale(d_max, cell_strain, r_list, skin):
+    """Whether a Verlet list built with ``r_list = cutoff + skin`` may miss a pair: the largest
+    displacement since the build counts twice (both particles of a pair) and the cell's
+    deformation ``||h h0^-1 - I||`` moves a pair at ``r_list`` by ``cell_strain r_list``
+    (NeighborList.update and the fused loop)."""
+    return 2.0 * d_max + cell_strain * r_list > skin
