@@ -228,7 +228,6 @@ def run_scene(scene: Scene, directory, overwrite: bool = False, progress: bool |
     :func:`resume_changes` allows; the changes are written into scene.toml and recorded with
     the run's segments in summary.json (``segments``: start and end strain, changes, status).
     """
-    from .observe import ProgressBar
     from .observe.checkpoint import load_checkpoint
 
     d = Path(directory)
@@ -242,18 +241,15 @@ def run_scene(scene: Scene, directory, overwrite: bool = False, progress: bool |
     else:
         prepare_directory(d, overwrite)
     check_resources(scene, quiet)
-    lock = writer_lock(d, command) if d.is_dir() else None
-    stale = lock.__enter__() if lock is not None else {}
-    try:
+    with contextlib.ExitStack() as held:
+        # an existing directory is locked before the (possibly slow) build; a new one only after
+        # it: nobody could write it before it existed
+        stale = held.enter_context(writer_lock(d, command)) if d.is_dir() else None
         state = load_checkpoint(d / "checkpoint.npz")[0] if resume else None
         sim = scene.build_simulation(state=state)  # validates everything (state, plugins, solver) first
-        if lock is None:  # a new directory: nobody could write it before it existed
-            lock = writer_lock(d, command)
-            stale = lock.__enter__()
+        if stale is None:
+            stale = held.enter_context(writer_lock(d, command))
         return _run_locked(scene, d, sim, overwrite, resume, progress, quiet, previous, changes, stale)
-    finally:
-        if lock is not None:
-            lock.__exit__(None, None, None)
 
 
 def _run_locked(scene, d, sim, overwrite, resume, progress, quiet, previous, changes, stale):
@@ -276,7 +272,7 @@ def _run_locked(scene, d, sim, overwrite, resume, progress, quiet, previous, cha
         segments[-1]["status"] = f"killed (process {stale.get('pid')} ended without a final status)"
     started = _now()
     segment = {"from_strain": float(sim.state.strain), "to_strain": None, "status": "running",
-               "changes": {k: v for k, v in changes.items()}, "started": started, "finished": None}
+               "changes": dict(changes), "started": started, "finished": None}
     segments.append(segment)
 
     def summary(status, error=None, **extra):
