@@ -15,6 +15,14 @@ Which solver (the measurements are in benchmarks/solvers/results.md)
 * :class:`DiagonalSolver`: drag only, ``x = rhs / diag``; no matrix is built.
 * :class:`DirectSolver`: sparse SPD factorization; backends
 
+  - ``"blockldl"`` (numba, always available; the default): LDL^T with 3 x 3 blocks on the
+    particle graph (:mod:`activesusp._kernels.blockldl`), ordered by AMD on that graph. The
+    ordering and elimination tree are computed once per pair pattern, the numeric
+    factorization every step; every pivot block is checked positive definite (SPD checked
+    on every step for free). Measured on the demo's matrices (N = 500 / 3000, this 2-core
+    machine, CPU time): assembly + factorization 0.13 / 0.93 ms against 0.76 / 6.0 ms for
+    qdldl's bare ``update`` on the same matrices, the whole generic step 1.3 / 6.0 ms against
+    1.8 / 8.3 ms with qdldl (benchmarks/scaling/results.md).
   - ``"qdldl"`` (``pip install qdldl``, a runtime dependency of activesusp): LDL^T with an AMD
     ordering. ``Solver.update`` reuses the ordering, the elimination tree and the
     factor's column counts (the whole symbolic analysis) and redoes only the numeric
@@ -58,6 +66,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from activesusp._kernels import blockldl as BL
 from activesusp._kernels.assembly import assemble_values, csr_pattern, diagonal_solve, sym_matvec_triangle
 
 __all__ = [
@@ -182,8 +191,9 @@ class ResistanceSystem:
                 self._cache = cache
         return self._cache
 
-    def pattern(self, triangle: int = 0) -> _Pattern:
-        """CSR pattern (full ``0``, upper ``1`` or lower ``-1``), cached per pattern key."""
+    def pattern_token(self) -> _PatternCache:
+        """The validated pair pattern, one object per pattern (the identity a block
+        factorization keys its symbolic analysis on); no CSR structure is built."""
         pi, pj, _ = self._pairs()
         key = self.pattern_key
         if self._cache is None or self._cache.key != key:
@@ -200,6 +210,12 @@ class ResistanceSystem:
                 "ResistanceSystem: the pair list changed but pattern_version did not "
                 f"(still {self.pattern_version}); increment system.pattern_version "
                 "whenever the neighbour pairs are rebuilt")
+        return self._cache
+
+    def pattern(self, triangle: int = 0) -> _Pattern:
+        """CSR pattern (full ``0``, upper ``1`` or lower ``-1``), cached per pattern key."""
+        pi, pj, _ = self._pairs()
+        self.pattern_token()
         pat = self._cache.patterns.get(triangle)
         if pat is None:
             indptr, indices, dpos, ppos = csr_pattern(self.n, pi, pj, triangle)
@@ -298,14 +314,14 @@ def _not_spd(system, A, backend, detail):
 
 def available_backends() -> list[str]:
     """Direct backends importable here, fastest first (see the module docstring)."""
-    out = []
+    out = ["blockldl"]  # numba, always available
     for name in ("qdldl", "cholespy"):
         try:
             importlib.import_module(name)
             out.append(name)
         except ImportError:
             pass
-    out.insert(1 if "qdldl" in out else 0, "superlu")
+    out.insert(2 if "qdldl" in out else 1, "superlu")
     return out
 
 
@@ -495,7 +511,139 @@ class _Cholespy(_Factor):
         return x
 
 
-_BACKENDS = {"superlu": _SuperLU, "qdldl": _QDLDL, "cholespy": _Cholespy}
+def particle_ordering(n, pi, pj) -> np.ndarray:
+    """A fill-reducing order of the particles for the block factorization: ``perm`` (N,), the
+    particle eliminated k-th. Approximate minimum degree (qdldl's AMD, applied to the
+    particle graph: one vertex per particle, one edge per listed pair), else SciPy's reverse
+    Cuthill-McKee when qdldl is not installed (more fill, still correct)."""
+    pi = np.asarray(pi, dtype=np.int64)
+    pj = np.asarray(pj, dtype=np.int64)
+    ones = np.ones(pi.shape[0])
+    G = sp.coo_matrix((ones, (pi, pj)), shape=(n, n)).tocsr()
+    G = G + G.T
+    try:
+        mod = importlib.import_module("qdldl")
+    except ImportError:
+        from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+        return np.asarray(reverse_cuthill_mckee(G.tocsr(), symmetric_mode=True), dtype=np.int64)
+    # a diagonally dominant matrix on the graph: qdldl orders it by AMD on its pattern
+    deg = np.asarray(G.sum(axis=1)).ravel()
+    M = sp.triu(sp.diags(deg + 1.0) - G).tocsc()
+    return np.asarray(mod.Solver(M, upper=True).factors()[2], dtype=np.int64)
+
+
+class BlockSymbolic:
+    """What a block factorization keeps while the pair list holds (one neighbour-list build):
+    the particle order, the permuted upper block pattern, the elimination tree and the column
+    pointers of L (:mod:`activesusp._kernels.blockldl`), and the work arrays of the numeric
+    factorization. Built in O(P log P) once per pattern."""
+
+    def __init__(self, n, pi, pj):
+        n = int(n)
+        pi = np.ascontiguousarray(pi, dtype=np.int64)
+        pj = np.ascontiguousarray(pj, dtype=np.int64)
+        self.n, self.pi, self.pj = n, pi, pj
+        self.perm = particle_ordering(n, pi, pj)
+        self.pinv = np.empty_like(self.perm)
+        self.pinv[self.perm] = np.arange(n, dtype=np.int64)
+        self.Ap, self.Ai, self.Apair, self.Aflip = BL.block_pattern(n, pi, pj, self.pinv)
+        self.parent, _, self.Lp = BL.block_etree(n, self.Ap, self.Ai)
+        nnz = int(self.Lp[-1])
+        self.Li = np.empty(nnz, dtype=np.int64)
+        self.Lx = np.empty((nnz, 3, 3))
+        self.Dinv = np.empty((n, 3, 3))
+        self.Adiag = np.empty((n, 3, 3))
+        self.Ax = np.empty((pi.shape[0], 3, 3))
+        self.y = np.zeros((n, 3, 3))
+        self.mark = np.full(n, -1, dtype=np.int64)
+        self.stack = np.empty(n, dtype=np.int64)
+        self.order = np.empty(n, dtype=np.int64)
+        self.z = np.empty((n, 3))
+
+    @property
+    def nnz_L(self) -> int:
+        """Off-diagonal 3 x 3 blocks of L."""
+        return int(self.Lp[-1])
+
+    def factor(self, diag, blocks) -> int:
+        """Assemble and factor; -1 on success, else the permuted index of a block that is not
+        positive definite."""
+        BL.assemble_blocks(diag, blocks, self.pi, self.pj, self.perm, self.pinv, self.Apair, self.Aflip,
+                           self.Adiag, self.Ax)
+        return int(BL.block_factor(self.n, self.Ap, self.Ai, self.Adiag, self.Ax, self.parent, self.Lp, self.Li,
+                                   self.Lx, self.Dinv, self.y, self.mark, self.stack, self.order))
+
+    def solve(self, b):
+        x = np.empty(3 * self.n)
+        BL.block_solve(self.n, self.perm, self.Lp, self.Li, self.Lx, self.Dinv, b, x, self.z)
+        return x
+
+
+class _BlockOperator:
+    """The symmetric matrix as its blocks: what the residual check and the diagnostics read
+    (``@``, ``nnz``, ``diagonal()``) without assembling a scipy matrix."""
+
+    def __init__(self, diag, blocks, pi, pj):
+        self.diag, self.blocks, self.pi, self.pj = diag, blocks, pi, pj
+        n = diag.shape[0]
+        self.shape = (3 * n, 3 * n)
+        self.nnz = 9 * (n + 2 * pi.shape[0])
+
+    def __matmul__(self, x):
+        y = np.empty(self.shape[0])
+        BL.block_matvec(self.diag, self.blocks, self.pi, self.pj, np.ascontiguousarray(x, dtype=np.float64), y)
+        return y
+
+    def diagonal(self):
+        d = np.array(np.diagonal(self.diag, axis1=1, axis2=2))
+        for p, (i, j) in enumerate(zip(self.pi, self.pj)):
+            d[i] += np.diagonal(self.blocks[p, :3, :3])
+            d[j] += np.diagonal(self.blocks[p, 3:, 3:])
+        return d.reshape(-1)
+
+
+class _BlockLDL(_Factor):
+    """Block LDL^T with 3 x 3 blocks on the particle graph (:mod:`activesusp._kernels.blockldl`):
+    the ordering and the elimination tree are computed once per pattern, the numeric
+    factorization every step; every factorization checks that each pivot block is positive
+    definite (a 3 x 3 Cholesky), so SPD is checked on every step at no extra cost."""
+
+    name = "blockldl"
+
+    def __init__(self):
+        super().__init__()
+        self._sym = None
+
+    def factor(self, system):
+        n = system.n
+        diag = np.ascontiguousarray(system.diag, dtype=np.float64)
+        pi, pj, blocks = system._pairs()
+        A = _BlockOperator(diag, blocks, pi, pj)
+        bad = ~np.isfinite(diag).all(axis=(1, 2))
+        badp = ~np.isfinite(blocks).all(axis=(1, 2))
+        if bad.any() or badp.any():
+            k = int(np.flatnonzero(bad)[0]) if bad.any() else int(pi[np.flatnonzero(badp)[0]])
+            raise SolverError(
+                f"{self.name}: the resistance matrix has non-finite entries (first at particle {k}; "
+                f"N={n}, P={pi.shape[0]}). A one-body or pair block is NaN/inf: regularize the lubrication "
+                "gap (minimum gap), check the drag radii, or reduce the time step.")
+        pat = system.pattern_token()
+        reused = self._sym is not None and pat is self._pat
+        if not reused:
+            self._sym = BlockSymbolic(n, pi, pj)
+            self._pat = pat
+        k = self._sym.factor(diag, blocks)
+        if k >= 0:
+            raise _not_spd(system, A, self.name,
+                           f"pivot block of particle {int(self._sym.perm[k])} is not positive definite")
+        return A, reused
+
+    def solve(self, b):
+        return self._sym.solve(b)
+
+
+_BACKENDS = {"superlu": _SuperLU, "qdldl": _QDLDL, "cholespy": _Cholespy, "blockldl": _BlockLDL}
 
 
 def _make_factor(backend, spd_check_every=1):
@@ -522,7 +670,7 @@ class Solver(ABC):
     def _adopt(self, system):
         """Share the pattern of the previous system with a fresh one (same pairs)."""
         system.adopt_pattern(self._pattern_cache)
-        system.pattern()
+        system.pattern_token()
         self._pattern_cache = system._cache
 
     @abstractmethod
@@ -575,8 +723,8 @@ class DiagonalSolver(Solver):
 class DirectSolver(Solver):
     """Sparse SPD factorization of every step's matrix, reusing what the backend allows.
 
-    backend: "auto" (fastest installed: qdldl, else superlu), "qdldl", "superlu",
-    "cholespy". What is reused while ``system.pattern_key`` is unchanged: qdldl the whole
+    backend: "auto" (the fastest: blockldl), "blockldl", "qdldl", "superlu", "cholespy".
+    What is reused while ``system.pattern_key`` is unchanged: blockldl and qdldl the whole
     symbolic analysis (ordering, elimination tree, factor pattern); superlu the ordering
     only; cholespy nothing (see the module docstring).
     """
@@ -629,7 +777,7 @@ class CGSolver(Solver):
     (500-30000, and 1e5 by hand); it is an option, not the default.
     """
 
-    _REFRESH_ITERS = {"qdldl": 6, "superlu": 15, "cholespy": 40}
+    _REFRESH_ITERS = {"blockldl": 4, "qdldl": 6, "superlu": 15, "cholespy": 40}
 
     def __init__(self, preconditioner: str = "auto", rtol: float = 1e-10, maxiter: int = 200,
                  max_iter_before_refresh: int | None = None, check_tol: float = 1e-8):
@@ -724,10 +872,11 @@ def auto_solver(has_pair_resistance: bool, n: int, **kwargs) -> Solver:
     """The cheapest valid solver for a problem of ``n`` particles.
 
     * no pair resistance: :class:`DiagonalSolver` (no matrix at all);
-    * otherwise :class:`DirectSolver` with the fastest installed backend, at every N:
-      qdldl (numeric refactorization on a reused symbolic analysis, 3-6x faster per step
-      than SuperLU with a reused ordering), else scipy's SuperLU (faster per step than
-      cholespy, which reuses nothing).
+    * otherwise :class:`DirectSolver` with the fastest backend, at every N: blockldl (the
+      block factorization of :mod:`activesusp._kernels.blockldl`, 4-6x faster than qdldl's
+      refactorization on the same matrices), then qdldl (numeric refactorization on a
+      reused symbolic analysis, 3-6x faster per step than SuperLU with a reused ordering),
+      then scipy's SuperLU (faster per step than cholespy, which reuses nothing).
 
     Why never CG (benchmarks/solvers/results.md, N = 500 ... 30000, and a check at 1e5):
     a lagging preconditioner needs 6-11 iterations at rtol 1e-10 one step later and 16-61

@@ -33,7 +33,7 @@ def backend_param(name):
     return pytest.param(name, marks=marks)
 
 
-BACKENDS = [backend_param(b) for b in ("superlu", "qdldl", "cholespy")]
+BACKENDS = [backend_param(b) for b in ("blockldl", "superlu", "qdldl", "cholespy")]
 
 
 def rhs_for(system, seed=1):

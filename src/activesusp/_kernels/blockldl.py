@@ -1,0 +1,295 @@
+"""Block LDL^T of the resistance matrix on a fixed elimination tree (numba kernels, plain arrays).
+
+The 3N x 3N resistance matrix is block sparse: particle ``i`` owns the 3 x 3 block of
+(x, y, omega), and the off-diagonal blocks are those of the listed pairs. Factoring it as
+``A = L D L^T`` with *3 x 3 blocks* (L block unit lower triangular, D block diagonal and SPD)
+is the scalar up-looking algorithm of QDLDL (Stellato, Banjac, Goulart, Bemporad, Boyd,
+"OSQP: an operator splitting solver for quadratic programs", Math. Prog. Comp. 12 (2020);
+T. A. Davis, "Direct Methods for Sparse Linear Systems", SIAM 2006, sections 4.1-4.5: the
+elimination tree, the row pattern as its reach, the up-looking factorization) applied to
+blocks: the same tree and row patterns, each scalar operation a 3 x 3 product. The index
+work is then done once per block instead of once per entry (9x less), and the arithmetic
+runs as short dense loops.
+
+The ordering (a fill-reducing permutation of the particles) and the elimination tree belong
+to the pair pattern and are computed once per neighbour-list build (:func:`block_pattern`,
+:func:`block_etree`); every step then only assembles values (:func:`assemble_blocks`) and
+factors (:func:`block_factor`), and every solve is two block triangular sweeps
+(:func:`block_solve`).
+
+Derivation (row k, up-looking). With ``y_c = D_c L_kc^T`` the k-th block column of the upper
+triangle satisfies ``A_ik = y_i + sum_{c<i} L_ic y_c`` (i < k): a sparse forward substitution
+over the reach of the nonzeros of column k in the elimination tree, taken in topological
+order. Then ``L_kc = y_c^T D_c^-1`` and ``D_k = A_kk - sum_c L_kc y_c``. Each D_k is inverted
+by its Cholesky factor: a non-positive pivot means A is not SPD (the caller's diagnostic).
+
+Storage. Permuted particle order ``q`` (``perm[q]`` = original particle, ``pinv`` the
+inverse). Upper block CSC: column ``k`` holds its rows ``Ai[Ap[k]:Ap[k+1]]`` (< k) with the
+pair ``Apair`` and whether the stored block is the pair's ij part (``Aflip = 0``: the row
+particle is ``pi``) or its transpose (1). L: block CSC ``Lp, Li, Lx (nnzL, 3, 3)``; ``Dinv``
+(N, 3, 3). The plain NumPy reference is :func:`activesusp.testing.reference_ldl.block_ldl`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def block_pattern(n, pi, pj, pinv):
+    """Upper block CSC of the permuted pair pattern: ``(Ap (n+1,), Ai (P,), Apair (P,), Aflip (P,))``.
+
+    Every pair gives one off-diagonal block in the upper triangle, at row min(pinv[i], pinv[j])
+    of column max(...); rows are sorted within each column.
+    """
+    npair = pi.shape[0]
+    count = np.zeros(n + 1, dtype=np.int64)
+    for p in range(npair):
+        a, b = pinv[pi[p]], pinv[pj[p]]
+        count[max(a, b)] += 1
+    Ap = np.zeros(n + 1, dtype=np.int64)
+    for k in range(n):
+        Ap[k + 1] = Ap[k] + count[k]
+    fill = Ap[:n].copy()
+    Ai = np.empty(npair, dtype=np.int64)
+    Apair = np.empty(npair, dtype=np.int64)
+    Aflip = np.empty(npair, dtype=np.int64)
+    for p in range(npair):
+        a, b = pinv[pi[p]], pinv[pj[p]]
+        col, row = max(a, b), min(a, b)
+        s = fill[col]
+        fill[col] += 1
+        Ai[s] = row
+        Apair[s] = p
+        Aflip[s] = 0 if a < b else 1
+    for k in range(n):  # sort the rows of each column (short lists)
+        s, e = Ap[k], Ap[k + 1]
+        if e - s > 1:
+            order = np.argsort(Ai[s:e])
+            Ai[s:e] = Ai[s:e][order]
+            Apair[s:e] = Apair[s:e][order]
+            Aflip[s:e] = Aflip[s:e][order]
+    return Ap, Ai, Apair, Aflip
+
+
+@njit(cache=True)
+def block_etree(n, Ap, Ai):
+    """Elimination tree ``parent`` (-1 at a root) and the block count of every column of L
+    ``Lnz`` (QDLDL_etree on blocks). Returns ``(parent, Lnz, Lp)``."""
+    parent = np.full(n, -1, dtype=np.int64)
+    Lnz = np.zeros(n, dtype=np.int64)
+    work = np.full(n, -1, dtype=np.int64)
+    for k in range(n):
+        work[k] = k
+        for s in range(Ap[k], Ap[k + 1]):
+            i = Ai[s]
+            while work[i] != k:
+                if parent[i] == -1:
+                    parent[i] = k
+                Lnz[i] += 1
+                work[i] = k
+                i = parent[i]
+    Lp = np.zeros(n + 1, dtype=np.int64)
+    for k in range(n):
+        Lp[k + 1] = Lp[k] + Lnz[k]
+    return parent, Lnz, Lp
+
+
+@njit(cache=True)
+def assemble_blocks(diag, blocks, pi, pj, perm, pinv, Apair, Aflip, Adiag, Ax):
+    """Values of the permuted block matrix: ``Adiag`` (N, 3, 3) the diagonal blocks (one-body
+    ``diag`` plus the ii / jj parts of the pair blocks), ``Ax`` (P, 3, 3) the off-diagonal
+    upper blocks in the order of :func:`block_pattern` (the pair's ij part, or its transpose)."""
+    n = diag.shape[0]
+    for q in range(n):
+        i = perm[q]
+        for a in range(3):
+            for b in range(3):
+                Adiag[q, a, b] = diag[i, a, b]
+    for p in range(pi.shape[0]):
+        qi, qj = pinv[pi[p]], pinv[pj[p]]
+        for a in range(3):
+            for b in range(3):
+                Adiag[qi, a, b] += blocks[p, a, b]
+                Adiag[qj, a, b] += blocks[p, 3 + a, 3 + b]
+    for s in range(Apair.shape[0]):
+        p = Apair[s]
+        if Aflip[s] == 0:
+            for a in range(3):
+                for b in range(3):
+                    Ax[s, a, b] = blocks[p, a, 3 + b]
+        else:
+            for a in range(3):
+                for b in range(3):
+                    Ax[s, a, b] = blocks[p, b, 3 + a]
+
+
+@njit(cache=True)
+def _inv_spd3(M, out):
+    """out = M^-1 for a symmetric 3 x 3 M through its Cholesky factor; returns the smallest
+    pivot (<= 0 or NaN: M is not positive definite, ``out`` is then not written)."""
+    l00 = M[0, 0]
+    if not l00 > 0.0:
+        return l00
+    l00 = np.sqrt(l00)
+    l10 = M[1, 0] / l00
+    l20 = M[2, 0] / l00
+    d1 = M[1, 1] - l10 * l10
+    if not d1 > 0.0:
+        return d1
+    l11 = np.sqrt(d1)
+    l21 = (M[2, 1] - l20 * l10) / l11
+    d2 = M[2, 2] - l20 * l20 - l21 * l21
+    if not d2 > 0.0:
+        return d2
+    l22 = np.sqrt(d2)
+    # inverse of the lower factor, then M^-1 = Linv^T Linv
+    i00 = 1.0 / l00
+    i11 = 1.0 / l11
+    i22 = 1.0 / l22
+    i10 = -l10 * i00 * i11
+    i21 = -l21 * i11 * i22
+    i20 = -(l20 * i00 + l21 * i10) * i22
+    out[0, 0] = i00 * i00 + i10 * i10 + i20 * i20
+    out[0, 1] = i10 * i11 + i20 * i21
+    out[0, 2] = i20 * i22
+    out[1, 1] = i11 * i11 + i21 * i21
+    out[1, 2] = i21 * i22
+    out[2, 2] = i22 * i22
+    out[1, 0] = out[0, 1]
+    out[2, 0] = out[0, 2]
+    out[2, 1] = out[1, 2]
+    return min(d1, d2, M[0, 0])
+
+
+@njit(cache=True)
+def block_factor(n, Ap, Ai, Adiag, Ax, parent, Lp, Li, Lx, Dinv, y, mark, stack, order):
+    """Numeric block LDL^T on the tree of :func:`block_etree`, in place in ``Li, Lx, Dinv``.
+
+    Work arrays: ``y`` (N, 3, 3) zeros, ``mark`` (N,) int64 of -1, ``stack`` and ``order``
+    (N,) int64; ``y`` and ``mark`` are left as they were given. Returns -1 on success, else
+    the permuted index of the first diagonal block that is not positive definite.
+    """
+    nxt = Lp[:n].copy()  # next free slot of each column of L
+    Dk = np.empty((3, 3))
+    for k in range(n):
+        # the pattern of row k of L: the reach of column k's rows in the tree, topological order
+        nnz = 0
+        for s in range(Ap[k], Ap[k + 1]):
+            i = Ai[s]
+            for a in range(3):
+                for b in range(3):
+                    y[i, a, b] = Ax[s, a, b]
+            if mark[i] == k:
+                continue
+            top = 0
+            while i != -1 and i < k and mark[i] != k:
+                mark[i] = k
+                stack[top] = i
+                top += 1
+                i = parent[i]
+            while top > 0:
+                top -= 1
+                order[nnz] = stack[top]
+                nnz += 1
+        for a in range(3):
+            for b in range(3):
+                Dk[a, b] = Adiag[k, a, b]
+        for t in range(nnz - 1, -1, -1):
+            c = order[t]
+            yc = y[c]
+            # y_r -= L_rc y_c for the rows r < k already in column c
+            for s in range(Lp[c], nxt[c]):
+                r = Li[s]
+                L = Lx[s]
+                yr = y[r]
+                for a in range(3):
+                    for b in range(3):
+                        yr[a, b] -= L[a, 0] * yc[0, b] + L[a, 1] * yc[1, b] + L[a, 2] * yc[2, b]
+            # L_kc = y_c^T D_c^-1; D_k -= L_kc y_c
+            s = nxt[c]
+            nxt[c] += 1
+            Li[s] = k
+            Lk = Lx[s]
+            Dc = Dinv[c]
+            for a in range(3):
+                for b in range(3):
+                    Lk[a, b] = yc[0, a] * Dc[0, b] + yc[1, a] * Dc[1, b] + yc[2, a] * Dc[2, b]
+            for a in range(3):
+                for b in range(3):
+                    Dk[a, b] -= Lk[a, 0] * yc[0, b] + Lk[a, 1] * yc[1, b] + Lk[a, 2] * yc[2, b]
+            for a in range(3):
+                for b in range(3):
+                    yc[a, b] = 0.0
+        # symmetrize against round-off before the 3 x 3 inverse
+        Dk[0, 1] = Dk[1, 0] = 0.5 * (Dk[0, 1] + Dk[1, 0])
+        Dk[0, 2] = Dk[2, 0] = 0.5 * (Dk[0, 2] + Dk[2, 0])
+        Dk[1, 2] = Dk[2, 1] = 0.5 * (Dk[1, 2] + Dk[2, 1])
+        piv = _inv_spd3(Dk, Dinv[k])
+        if not piv > 0.0:
+            for q in range(n):
+                mark[q] = -1
+            return k
+    for q in range(n):
+        mark[q] = -1
+    return -1
+
+
+@njit(cache=True)
+def block_solve(n, perm, Lp, Li, Lx, Dinv, b, x, z):
+    """x = A^-1 b for the factors of :func:`block_factor`; ``b`` and ``x`` (3N,) interleaved in
+    the original particle order, ``z`` (N, 3) work."""
+    for q in range(n):
+        i = perm[q]
+        z[q, 0] = b[3 * i]
+        z[q, 1] = b[3 * i + 1]
+        z[q, 2] = b[3 * i + 2]
+    for c in range(n):  # L z = b
+        z0, z1, z2 = z[c, 0], z[c, 1], z[c, 2]
+        for s in range(Lp[c], Lp[c + 1]):
+            r = Li[s]
+            L = Lx[s]
+            z[r, 0] -= L[0, 0] * z0 + L[0, 1] * z1 + L[0, 2] * z2
+            z[r, 1] -= L[1, 0] * z0 + L[1, 1] * z1 + L[1, 2] * z2
+            z[r, 2] -= L[2, 0] * z0 + L[2, 1] * z1 + L[2, 2] * z2
+    for c in range(n):  # D w = z
+        D = Dinv[c]
+        z0, z1, z2 = z[c, 0], z[c, 1], z[c, 2]
+        z[c, 0] = D[0, 0] * z0 + D[0, 1] * z1 + D[0, 2] * z2
+        z[c, 1] = D[1, 0] * z0 + D[1, 1] * z1 + D[1, 2] * z2
+        z[c, 2] = D[2, 0] * z0 + D[2, 1] * z1 + D[2, 2] * z2
+    for c in range(n - 1, -1, -1):  # L^T x = w
+        z0, z1, z2 = z[c, 0], z[c, 1], z[c, 2]
+        for s in range(Lp[c], Lp[c + 1]):
+            r = Li[s]
+            L = Lx[s]
+            z0 -= L[0, 0] * z[r, 0] + L[1, 0] * z[r, 1] + L[2, 0] * z[r, 2]
+            z1 -= L[0, 1] * z[r, 0] + L[1, 1] * z[r, 1] + L[2, 1] * z[r, 2]
+            z2 -= L[0, 2] * z[r, 0] + L[1, 2] * z[r, 1] + L[2, 2] * z[r, 2]
+        z[c, 0], z[c, 1], z[c, 2] = z0, z1, z2
+    for q in range(n):
+        i = perm[q]
+        x[3 * i] = z[q, 0]
+        x[3 * i + 1] = z[q, 1]
+        x[3 * i + 2] = z[q, 2]
+
+
+@njit(cache=True)
+def block_matvec(diag, blocks, pi, pj, x, y):
+    """y = A x straight from the one-body and pair blocks (the residual check): (3N,) arrays."""
+    n = diag.shape[0]
+    for i in range(n):
+        for a in range(3):
+            y[3 * i + a] = diag[i, a, 0] * x[3 * i] + diag[i, a, 1] * x[3 * i + 1] + diag[i, a, 2] * x[3 * i + 2]
+    for p in range(pi.shape[0]):
+        i, j = pi[p], pj[p]
+        B = blocks[p]
+        for a in range(3):  # the ij part and its transpose, as the assembly stores them
+            yi = 0.0
+            yj = 0.0
+            for b in range(3):
+                yi += B[a, b] * x[3 * i + b] + B[a, 3 + b] * x[3 * j + b]
+                yj += B[b, 3 + a] * x[3 * i + b] + B[3 + a, 3 + b] * x[3 * j + b]
+            y[3 * i + a] += yi
+            y[3 * j + a] += yj
