@@ -7,7 +7,8 @@ strain::
     drag+torque    stokes_drag + active_torque                  diagonal solve, no pairs
     contact        + frictional_contact (no dashpots)           diagonal solve, pair forces
                                                                 (the fused compiled step)
-    full           + lubrication (the demo)                     sparse SPD solve
+    full           + lubrication (the demo)                     sparse SPD solve (block
+                                                                LDL^T), the compiled step
 
 at N = 500 (``--full``: also N = 3000). Each case starts from a random configuration, takes a
 short warm-up (strain 0.01: JIT loading, first pair list; not timed), then runs in chunks of

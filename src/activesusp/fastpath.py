@@ -1,15 +1,26 @@
-"""Skip what a scene does not need: the fused step of diagonal contact scenes (issue 6).
+"""Skip what a scene does not need: the compiled step (issues 6 and 13).
 
 :class:`FusedContactSteps` runs the common predictor-corrector step of a scene made of
-``stokes_drag``, ``active_torque`` and one dashpot-free ``normal_contact`` or
-``frictional_contact``, in simple shear at a constant rate or without flow, as the compiled
-loop :func:`activesusp._kernels.fused.pc_steps`: the paper's contact-only ablation and the
-excluded-volume-only scene. The arithmetic is that of :meth:`Simulation.step` (the same
-kernels, in the same order; rejected predictions are retried in the loop as the generic
-step does), and every exceptional step (a neighbour-list rebuild, a Lees-Edwards reduction,
-the shortened last step, a predictor rejected 16 times, a failure) is left to the generic
-step, which handles and diagnoses it; so the trajectory agrees with the generic path to
-round-off (``tests/kernels/test_fused.py``) and every error message is the same.
+``stokes_drag``, ``active_torque``, one ``normal_contact`` or ``frictional_contact`` (either
+contact model: springs with lubrication damping, or the study's dashpot with
+``damping = "relaxation_time"``) and optionally ``lubrication``, in simple shear at a constant
+rate or without flow, as the compiled loop :func:`activesusp._kernels.fused.pc_steps`:
+
+* without pair resistance (the paper's contact-only ablation, excluded volume only) the
+  solve is the diagonal one of the drag;
+* with pair resistance (the study's full model: lubrication, the study's contact dashpot)
+  the solve is the block LDL^T of :mod:`activesusp._kernels.blockldl` on the listed pairs,
+  with the ordering and elimination tree computed once per neighbour-list build, and
+  DirectSolver's checks (positive-definite pivots, x^T b >= 0, the residual) in the loop.
+
+The arithmetic is that of the generic step (``activesusp.stepper``: the same kernels, in the
+same order, the same step policy of :mod:`activesusp._kernels.policy`; rejected predictions
+are retried in the loop as the generic step does). A neighbour-list rebuild ends a compiled
+call and the next call rebuilds the list by the generic step's rule (no generic step is
+needed); every other exceptional step (a Lees-Edwards reduction, the shortened last step, a
+predictor rejected 16 times, a failure, a failed solve) is left to the generic step, which
+handles and diagnoses it; so the trajectory agrees with the generic path to round-off
+(``tests/kernels/test_fused.py``) and every error message is the same.
 
 It is used automatically when :func:`ineligible` finds nothing against it
 (``Simulation(..., fast_path=False)`` turns it off). Observers keep their schedules: the loop
@@ -43,7 +54,7 @@ def _roles(sim) -> list:
 
 def ineligible(sim) -> str | None:
     """Why ``sim`` cannot take the fused step (None: it can)."""
-    from .solve import DiagonalSolver
+    from .solve import DiagonalSolver, DirectSolver
 
     flows = _flows()
     if sim.integrator.integrator != "pc":
@@ -52,21 +63,22 @@ def ineligible(sim) -> str | None:
         return f"flow '{sim.flow.name}' (simple shear or no flow only)"
     if sim.protocols:
         return "a protocol changes the rate or the torque"
-    if not isinstance(sim.solver, DiagonalSolver):
-        return "the solve is not diagonal"
+    if not isinstance(sim.solver, (DiagonalSolver, DirectSolver)):
+        return "the solve is iterative (CGSolver)"
     if sim.neighbors is None:
         return "no pair interaction"
     roles = _roles(sim)
     cont = [i for i, r in zip(sim.interactions, roles) if r == "contact"]
     if len(cont) != 1:
         return "not exactly one contact interaction"
-    if any(r not in ("drag", "torque", "contact") for r in roles):
-        return "an interaction other than stokes_drag, active_torque and one contact (no compiled kernel)"
+    if any(r not in ("drag", "torque", "contact", "lubrication") for r in roles):
+        return ("an interaction other than stokes_drag, lubrication, active_torque and one contact "
+                "(no compiled kernel)")
+    if roles.count("lubrication") > 1:
+        return "more than one lubrication interaction"
     c = cont[0]
-    if c.spec.gamma_n != 0.0 or getattr(c.spec, "gamma_t", 0.0) != 0.0:
+    if c.spec.damping == "lubrication" and (c.spec.gamma_n != 0.0 or getattr(c.spec, "gamma_t", 0.0) != 0.0):
         return "contact dashpots"
-    if c.spec.damping != "lubrication":
-        return "the study's contact dashpot (damping = 'relaxation_time')"
     if c.scaled and not np.all(sim.state.radius == 1.0):
         return "springs scaled by the mean radius of unequal spheres"
     return None
@@ -91,9 +103,15 @@ class FusedContactSteps:
         #: predictions rejected and retried shorter inside the fused loop
         self.retries = 0
         self.handed_over: dict[str, int] = {}
+        #: neighbour-list rebuilds done between two compiled calls (no generic step needed)
+        self.rebuilds = 0
         #: the largest overlap / a at the end of any step of the last call (0 if none)
         self.chunk_max_overlap = 0.0
         self._parts = None
+        #: the sparse solve (pair resistance in the scene) and its factorization per pattern
+        self.pairs = bool(sim.uses_pair_resistance)
+        self.lubrication = next((i for i, r in zip(sim.interactions, _roles(sim)) if r == "lubrication"), None)
+        self._factor = None
 
     def _hand_over(self, reason: str):
         self.handed_over[reason] = self.handed_over.get(reason, 0) + 1
@@ -112,23 +130,59 @@ class FusedContactSteps:
                 inter.resistance(ctx, diag, None, F0, T0)
             if inter.rhs:
                 inter.forces(ctx, F0, T0)
-        if diagonal_solve(diag, np.zeros(3 * n), np.empty(3 * n)) >= 0:  # DiagonalSolver's check
+        if not self.pairs and diagonal_solve(diag, np.zeros(3 * n), np.empty(3 * n)) >= 0:  # DiagonalSolver's check
             return None
-        if not (np.all(np.isfinite(F0)) and np.all(np.isfinite(T0))):
+        if not (np.all(np.isfinite(F0)) and np.all(np.isfinite(T0)) and np.all(np.isfinite(diag))):
             return None
         drag = np.ascontiguousarray(np.diagonal(diag, axis1=1, axis2=2))
-        return drag, F0, T0
+        return drag, F0, T0, diag
+
+    def _law_and_factor(self, ctx):
+        """The :class:`~activesusp._kernels.fused.PairLaw` and :class:`~activesusp._kernels.fused.Factor`
+        of this step's pairs (the block analysis is redone when the list was rebuilt)."""
+        from .solve import BlockSymbolic
+
+        n, P = ctx.n, ctx.pi.shape[0]
+        diag = self._parts[1][3]
+        if not self.pairs:
+            e3, ei = np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64)
+            law = K.PairLaw(False, False, 0.0, 0.0, False, False, 0.0, 0.0, 0.0, 0.0, False, diag, 0.0)
+            fac = K.Factor(ei, ei, ei, ei, ei, ei, ei, ei, ei, e3, e3, e3, e3, e3, ei, ei, ei, np.zeros((0, 3)),
+                           np.zeros((0, 6, 6)), np.zeros(0), np.zeros(0))
+            return law, fac
+        key = (n, ctx.pairs_version)
+        if self._factor is None or self._factor[0] != key:
+            sym = BlockSymbolic(n, ctx.pi, ctx.pj)
+            fac = K.Factor(sym.perm, sym.pinv, sym.Ap, sym.Ai, sym.Apair, sym.Aflip, sym.parent, sym.Lp, sym.Li,
+                           sym.Lx, sym.Dinv, sym.Adiag, sym.Ax, sym.y, sym.mark, sym.stack, sym.order, sym.z,
+                           np.zeros((P, 6, 6)), np.empty(3 * n), np.empty(3 * n))
+            self._factor = (key, fac)
+        c = self.contact
+        lub = self.lubrication
+        jo = c.spec.damping == "relaxation_time" and c.has_pair_resistance()
+        cn0, ct0 = c.dashpot_factors() if jo else (0.0, 0.0)
+        law = K.PairLaw(True, lub is not None, float(lub.spec.delta) if lub else 0.0,
+                        float(lub.spec.xi_max) if lub else 0.0, bool(lub.skip_contact) if lub else False, jo,
+                        float(c.spec.relaxation_time) if jo else 0.0,
+                        float(c.spec.relaxation_time_tan) if jo else 0.0, float(cn0), float(ct0), bool(c.scaled),
+                        diag, float(self.sim.solver.check_tol))
+        return law, self._factor[1]
 
     def advance(self, strain_target, time_target, max_steps, clock_due):
         """Fused steps from the current state; returns (steps done, stop code of
         :mod:`activesusp._kernels.fused`)."""
         sim = self.sim
         nl = sim.neighbors
-        if nl.reference_positions is None or max_steps <= 0:
-            self._hand_over("neighbour list rebuild" if nl.reference_positions is None else "step budget")
+        if max_steps <= 0:
+            self._hand_over("step budget")
+            return 0, K.STOP_GENERIC
+        # the geometry at the start, refreshing the pair list by the rule the generic step's
+        # start applies (a call that stopped for a rebuild rebuilds here, without a generic step)
+        ctx = sim.context()
+        if nl.reference_positions is None:
+            self._hand_over("neighbour list rebuild")
             return 0, K.STOP_GENERIC
         st = sim.state
-        ctx = sim.context(refresh_pairs=False)
         if self._parts is None or self._parts[0] is not st.radius:
             # constant without protocols (and for fixed radii): computed once
             self._parts = (st.radius, self._constant_parts(ctx))
@@ -136,7 +190,8 @@ class FusedContactSteps:
         if parts is None:
             self._hand_over("one-body part not diagonal or not finite")
             return 0, K.STOP_GENERIC
-        drag, F0, T0 = parts
+        drag, F0, T0, _ = parts
+        law, fac = self._law_and_factor(ctx)
         c = self.contact
         ex = st.extra
         k = ex[f"{c.name}.k"]
@@ -172,11 +227,14 @@ class FusedContactSteps:
                           float(integ.dt_max), float(sim.max_overlap)),
             K.Clock(clock, step, float(strain_target), float(time_target), float(clock_due), self.quiescent,
                     int(max_steps)),
-            K.Report(prev_pos, prev_h, prev_clock, out, out_f))
+            K.Report(prev_pos, prev_h, prev_clock, out, out_f), law, fac)
         done, stop = int(out[0]), int(out[1])
         self.chunk_max_overlap = float(out_f[0]) if done else 0.0
         self.retries += int(out_f[1])
-        if stop == K.STOP_GENERIC:
+        if stop == K.STOP_GENERIC and int(out[2]) == K.REASON_REBUILD and done > 0:
+            self.rebuilds += 1  # the next call rebuilds the list (above) and goes on compiled
+            stop = K.STOP_BUDGET
+        elif stop == K.STOP_GENERIC:
             self._hand_over(K.GENERIC_REASONS[int(out[2])])
         self.steps += done
         if done == 0:

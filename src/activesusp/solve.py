@@ -516,20 +516,17 @@ def particle_ordering(n, pi, pj) -> np.ndarray:
     particle eliminated k-th. Approximate minimum degree (qdldl's AMD, applied to the
     particle graph: one vertex per particle, one edge per listed pair), else SciPy's reverse
     Cuthill-McKee when qdldl is not installed (more fill, still correct)."""
-    pi = np.asarray(pi, dtype=np.int64)
-    pj = np.asarray(pj, dtype=np.int64)
-    ones = np.ones(pi.shape[0])
-    G = sp.coo_matrix((ones, (pi, pj)), shape=(n, n)).tocsr()
-    G = G + G.T
+    pi = np.ascontiguousarray(pi, dtype=np.int64)
+    pj = np.ascontiguousarray(pj, dtype=np.int64)
+    indptr, indices, data = BL.graph_upper(n, pi, pj)
+    M = sp.csc_matrix((data, indices.astype(np.int32), indptr.astype(np.int32)), shape=(n, n))
     try:
         mod = importlib.import_module("qdldl")
     except ImportError:
         from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-        return np.asarray(reverse_cuthill_mckee(G.tocsr(), symmetric_mode=True), dtype=np.int64)
-    # a diagonally dominant matrix on the graph: qdldl orders it by AMD on its pattern
-    deg = np.asarray(G.sum(axis=1)).ravel()
-    M = sp.triu(sp.diags(deg + 1.0) - G).tocsc()
+        return np.asarray(reverse_cuthill_mckee((M + M.T).tocsr(), symmetric_mode=True), dtype=np.int64)
+    # the diagonally dominant matrix on the graph: qdldl orders it by AMD on its pattern
     return np.asarray(mod.Solver(M, upper=True).factors()[2], dtype=np.int64)
 
 

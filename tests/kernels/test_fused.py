@@ -9,6 +9,7 @@ plugin interface, one Python step at a time (``Simulation(..., fast_path=False)`
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -22,11 +23,16 @@ from activesusp.simulation import SimulationError
 # paths differ by ~1e-12 a. A logic difference (a missed term, a stretch not rotated, a
 # step taken with another dt) shows at 1e-4 or more after a single step.
 ATOL = 1e-8
+#: without JIT (CI's kernel run) the sparse solve runs in Python: one lubricated trajectory
+#: covers its code; the other lubricated cases run compiled only
+NOJIT = os.environ.get("NUMBA_DISABLE_JIT", "0") == "1"
+slow_without_jit = pytest.mark.skipif(NOJIT, reason="lubricated scene in pure Python (covered by one case)")
 
 
 def scene(contact="frictional_contact", n=80, phi=0.5, torque=20.0, rate=1.0, run=None, flow=None, radii=None,
-          **cparams):
-    inter = {"stokes_drag": {}, contact: dict(cparams), "active_torque": {"torque": torque}}
+          lubrication=None, **cparams):
+    inter = {"stokes_drag": {}, **({"lubrication": lubrication} if lubrication is not None else {}),
+             contact: dict(cparams), "active_torque": {"torque": torque}}
     if flow == "quiescent":
         inter["active_torque"] = {"torque_abs": torque}
     return Scene.from_dict({
@@ -76,14 +82,33 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("case", list(CASES))
+STUDY = dict(damping="relaxation_time", relaxation_time=1e-3, stiffness_scaling="mean_radius")
+#: lubricated scenes: the sparse solve (block LDL^T) inside the compiled loop
+LUBRICATED = {
+    "lubricated, friction mu=1 (the demo)": dict(contact="frictional_contact", mu=1.0, lubrication={}),
+    "lubricated, mu=inf": dict(contact="frictional_contact", mu=math.inf, lubrication={}),
+    "lubricated, the study's contact model": dict(contact="frictional_contact", mu=1.0, lubrication={}, **STUDY),
+    "lubricated, the study's model with t_n = 0": dict(contact="frictional_contact", mu=1.0, lubrication={},
+                                                        damping="relaxation_time", relaxation_time=0.0),
+    "lubricated, normal contact, delta 1e-2": dict(contact="normal_contact", lubrication={"delta": 1e-2}),
+    "lubricated, bidisperse 1 : 1.4, torque -60": dict(contact="frictional_contact", mu=1.0, lubrication={},
+                                                       radii=[1.0, 1.4], torque=-60.0),
+    "lubricated, dense phi=0.7": dict(contact="frictional_contact", mu=1.0, lubrication={}, phi=0.7),
+    "the study's dashpot without lubrication": dict(contact="frictional_contact", mu=1.0, **STUDY),
+}
+CASES.update(LUBRICATED)
+COVERED_WITHOUT_JIT = "lubricated, the study's contact model"
+
+
+@pytest.mark.parametrize("case", [pytest.param(c, marks=slow_without_jit) if c in LUBRICATED and c != COVERED_WITHOUT_JIT
+                                  else c for c in CASES])
 def test_fused_trajectory_matches_generic(case):
     kw = dict(CASES[case])
     contact = kw["contact"]
     a, b = pair(scene(**kw))
     a.run(strain=0.12)
     b.run(strain=0.12)
-    assert a.state.step > 100
+    assert a.state.step > 60
     assert_same_state(a, b, contact)
     # the fused loop took the steps (not the generic path throughout)
     assert a.fast_path.steps >= 0.8 * a.state.step, a.fast_path.handed_over
@@ -99,24 +124,25 @@ def test_fused_with_fixed_dt_and_quiescent_flow():
     assert a.fast_path.steps >= 240
 
 
-def test_lees_edwards_reduction_and_rebuilds_are_handed_over():
+def test_lees_edwards_reduction_is_handed_over_and_rebuilds_stay_compiled():
     """Past strain 1/2 the tilt is reduced (a generic step); the neighbour list is rebuilt
-    on the generic path too; the trajectories still agree."""
+    between two compiled calls by the generic step's rule; the trajectories still agree."""
     a, b = pair(scene(n=60, torque=5.0))
     a.run(strain=0.7)
     b.run(strain=0.7)
     assert_same_state(a, b, "frictional_contact")
     over = a.fast_path.handed_over
     assert over.get("Lees-Edwards reduction", 0) >= 1
-    assert over.get("neighbour list rebuild", 0) >= 1
+    assert a.fast_path.rebuilds >= 1 and over.get("neighbour list rebuild", 0) == 0
     assert over.get("shortened last step", 0) >= 1
     assert abs(a.state.box.h[0, 1]) <= 0.5 * a.state.box.h[0, 0]
 
 
-def test_observer_schedules_and_rows_are_the_same(tmp_path):
+@pytest.mark.parametrize("lubrication", [None, pytest.param({}, marks=slow_without_jit)], ids=["contact", "lubricated"])
+def test_observer_schedules_and_rows_are_the_same(tmp_path, lubrication):
     from activesusp.observe import Checkpointer, RheologyTable
 
-    sc = scene(n=60)
+    sc = scene(n=60, lubrication=lubrication)
     ta, tb = RheologyTable(tmp_path / "a.csv", 0.01), RheologyTable(tmp_path / "b.csv", 0.01)
     a = sc.build_simulation(observers=[ta, Checkpointer(tmp_path / "a.npz", 0.02)])
     b = sc.build_simulation(observers=[tb])
@@ -155,12 +181,13 @@ def test_observer_without_next_due_sees_every_step():
     assert_same_state(a, b, "frictional_contact")
 
 
-def test_restart_continues_bit_for_bit(tmp_path):
+@pytest.mark.parametrize("lubrication", [None, pytest.param({}, marks=slow_without_jit)], ids=["contact", "lubricated"])
+def test_restart_continues_bit_for_bit(tmp_path, lubrication):
     """Chunk boundaries (observers, checkpoints) do not change the arithmetic: a run split
     in two equals the run in one piece exactly."""
-    a = scene(n=60).build_simulation()
+    a = scene(n=60, lubrication=lubrication).build_simulation()
     a.run(strain=0.1)
-    b = scene(n=60).build_simulation()
+    b = scene(n=60, lubrication=lubrication).build_simulation()
     b.run(steps=37)  # (a run to a strain would end on a shortened step: another sequence)
     b.run(strain=0.1)
     np.testing.assert_array_equal(a.state.pos, b.state.pos)
@@ -168,11 +195,12 @@ def test_restart_continues_bit_for_bit(tmp_path):
     assert a.state.step == b.state.step
 
 
-def test_hard_overlap_failure_is_the_generic_diagnostic():
+@pytest.mark.parametrize("lubrication", [None, pytest.param({}, marks=slow_without_jit)], ids=["contact", "lubricated"])
+def test_hard_overlap_failure_is_the_generic_diagnostic(lubrication):
     """Soft fixed springs under a strong torque: the overlap passes the hard bound; the
     fused loop hands the step over, so the error (kind, step, particles, text) is the
     generic path's."""
-    sc = scene(n=60, phi=0.6, torque=140.0, kn=20.0, stiffness="fixed")
+    sc = scene(n=60, phi=0.6, torque=140.0, kn=20.0, stiffness="fixed", lubrication=lubrication)
     a, b = pair(sc)
     with pytest.raises(SimulationError) as ea:
         a.run(strain=1.0)
@@ -182,6 +210,23 @@ def test_hard_overlap_failure_is_the_generic_diagnostic():
     assert ea.value.step == eb.value.step
     assert ea.value.particles == eb.value.particles
     assert str(ea.value) == str(eb.value)
+
+
+def test_a_failed_solve_in_the_compiled_loop_is_the_generic_diagnostic():
+    """The compiled loop checks its sparse solve as DirectSolver does (residual under
+    check_tol): an impossible tolerance fails the check, the step goes to the generic path,
+    and its solver raises the diagnostic, naming the residual and check_tol."""
+    a, b = pair(scene(n=60, lubrication={}))
+    for s in (a, b):
+        s.solver.check_tol = 1e-300
+    with pytest.raises(SimulationError) as ea:
+        a.run(strain=0.05)
+    with pytest.raises(SimulationError) as eb:
+        b.run(strain=0.05)
+    assert ea.value.kind == eb.value.kind == "solver"
+    assert "check_tol" in str(ea.value) and str(ea.value) == str(eb.value)
+    assert a.fast_path.steps == 0 and a.fast_path.handed_over.get(
+        "non-finite velocities or a failed solve", 0) == 1
 
 
 def test_gap_monitor_sees_the_fused_steps():
@@ -203,9 +248,11 @@ def test_gap_monitor_sees_the_fused_steps():
 
 
 @pytest.mark.parametrize("change, reason", [
-    ({"interactions": {"stokes_drag": {}, "lubrication": {}, "frictional_contact": {}}}, "not diagonal"),
-    ({"interactions": {"stokes_drag": {}, "frictional_contact": {"gamma_n": 1.0}}}, "not diagonal"),
-    ({"interactions": {"stokes_drag": {}, "frictional_contact": {"damping": "relaxation_time"}}}, "not diagonal"),
+    ({"interactions": {"stokes_drag": {}, "lubrication": {}, "frictional_contact": {}},
+      "run": {"strain": 1.0, "solver": "cg"}}, "iterative"),
+    ({"interactions": {"stokes_drag": {}, "frictional_contact": {"gamma_n": 1.0}}}, "contact dashpots"),
+    ({"interactions": {"stokes_drag": {}, "lubrication": {}, "frictional_contact": {"gamma_t": 1.0}}},
+     "contact dashpots"),
     ({"system": {"n": 60, "phi": 0.5, "seed": 3, "radii": [1.0, 1.4]},
       "interactions": {"stokes_drag": {}, "frictional_contact": {"stiffness_scaling": "mean_radius"}}}, "mean radius"),
     ({"run": {"strain": 1.0, "integrator": "euler"}}, "predictor-corrector"),

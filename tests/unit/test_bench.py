@@ -13,7 +13,7 @@ def test_run_bench_tiny_has_every_case_with_positive_finite_numbers():
     assert solvers["drag+torque"] == solvers["contact"] == "DiagonalSolver"
     assert solvers["full"] != "DiagonalSolver"
     steps = {r["case"]: r["step"] for r in rows}
-    assert steps == {"drag+torque": "generic", "contact": "fused", "full": "generic"}
+    assert steps == {"drag+torque": "generic", "contact": "fused", "full": "fused"}
     for r in rows:
         assert r["n"] == 60
         assert r["steps"] > 0

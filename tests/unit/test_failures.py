@@ -300,8 +300,10 @@ def test_solver_error_is_a_simulation_error(tmp_path, monkeypatch):
 
     monkeypatch.setattr(DirectSolver, "solve", failing)
     scene = scene_of({"stokes_drag": {}, "lubrication": {}, "frictional_contact": {},
-                      "active_torque": {"torque": 20.0}}, run={"dt": 1e-3})
-    scene = attrs.evolve(scene, output=attrs.evolve(scene.output, stress=False))  # one solve per step
+                      "active_torque": {"torque": 20.0}}, run={"dt": 1e-3, "integrator": "euler"})
+    # one solve per step (no stress; Euler: the generic step, whose solver is patched here; the
+    # compiled step's failed solve is tests/kernels/test_fused.py's)
+    scene = attrs.evolve(scene, output=attrs.evolve(scene.output, stress=False))
     out = tmp_path / "run"
     err = run_until_failure(scene, out)
     assert err.kind == "solver" and isinstance(err.__cause__, SolverError)

@@ -63,14 +63,53 @@ def block_pattern(n, pi, pj, pinv):
         Ai[s] = row
         Apair[s] = p
         Aflip[s] = 0 if a < b else 1
-    for k in range(n):  # sort the rows of each column (short lists)
-        s, e = Ap[k], Ap[k + 1]
-        if e - s > 1:
-            order = np.argsort(Ai[s:e])
-            Ai[s:e] = Ai[s:e][order]
-            Apair[s:e] = Apair[s:e][order]
-            Aflip[s:e] = Aflip[s:e][order]
+    for k in range(n):  # sort the rows of each column: insertion sort (a handful of entries)
+        for t in range(Ap[k] + 1, Ap[k + 1]):
+            r, p, f = Ai[t], Apair[t], Aflip[t]
+            u = t - 1
+            while u >= Ap[k] and Ai[u] > r:
+                Ai[u + 1], Apair[u + 1], Aflip[u + 1] = Ai[u], Apair[u], Aflip[u]
+                u -= 1
+            Ai[u + 1], Apair[u + 1], Aflip[u + 1] = r, p, f
     return Ap, Ai, Apair, Aflip
+
+
+@njit(cache=True)
+def graph_upper(n, pi, pj):
+    """The upper triangle, as CSC arrays ``(indptr, indices, data)`` with sorted rows, of the
+    particle graph's matrix ``(degree + 1) I - adjacency``: diagonally dominant, so SPD; a
+    factorization package orders it by its pattern (the particle ordering of
+    :func:`activesusp.solve.particle_ordering`)."""
+    npair = pi.shape[0]
+    deg = np.zeros(n, dtype=np.int64)
+    count = np.ones(n + 1, dtype=np.int64)  # the diagonal
+    count[n] = 0
+    for p in range(npair):
+        deg[pi[p]] += 1
+        deg[pj[p]] += 1
+        count[max(pi[p], pj[p])] += 1
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    for k in range(n):
+        indptr[k + 1] = indptr[k] + count[k]
+    fill = indptr[:n].copy()
+    indices = np.empty(indptr[n], dtype=np.int64)
+    data = np.empty(indptr[n])
+    for p in range(npair):
+        c, r = max(pi[p], pj[p]), min(pi[p], pj[p])
+        indices[fill[c]] = r
+        data[fill[c]] = -1.0
+        fill[c] += 1
+    for k in range(n):  # the diagonal last: the largest row of its column
+        indices[fill[k]] = k
+        data[fill[k]] = deg[k] + 1.0
+        for t in range(indptr[k] + 1, fill[k]):  # sort the off-diagonal rows
+            r = indices[t]
+            u = t - 1
+            while u >= indptr[k] and indices[u] > r:
+                indices[u + 1] = indices[u]
+                u -= 1
+            indices[u + 1] = r
+    return indptr, indices, data
 
 
 @njit(cache=True)

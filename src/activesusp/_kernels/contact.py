@@ -129,6 +129,23 @@ def spring_rate(kn, kt, a_min):
 
 
 @njit(cache=True)
+def dashpot_rate(kn, t_n, a0, a1, scaled):
+    """The relaxation rate of an overlap under the study's normal dashpot (``t_n > 0``): the
+    pair's normal spring ``k`` (``k_n``, or ``k_n abar`` when ``scaled``) against the dashpot
+    ``X^A_11 = 4 k_n t_n 2 a^2 b^2 / s^3`` in parallel with the two drags in series
+    (``a b / s``), ``k / (X^A_11 + a b / s)``, the largest over the radius pairs of the smallest
+    ``a0`` and largest ``a1`` radius (= k_n / (k_n t_n + 1/2) for unit spheres)."""
+    rate = 0.0
+    for q in range(3):
+        a = a0 if q < 2 else a1
+        b = a0 if q == 0 else a1
+        s = a + b
+        k = kn * (0.5 * s if scaled else 1.0)
+        rate = max(rate, k / (8.0 * kn * t_n * a * a * b * b / s ** 3 + a * b / s))
+    return rate
+
+
+@njit(cache=True)
 def pair_stiffness(kn, kt, ai, aj, scaled):
     """The spring constants of a pair: ``(k_n, k_t)``, or with ``scaled`` ``(k_n abar, k_t
     abar)``, ``abar = (a_i + a_j) / 2`` (LF_DEM's convention, Contact.cpp:35-45: the springs

@@ -1,34 +1,38 @@
-"""The fused step of a diagonal contact scene: many predictor-corrector steps in one call.
+"""The compiled step: many predictor-corrector steps in one call.
 
-A scene whose only resistance is the one-body Stokes drag (``stokes_drag``), whose
-right-hand side is a constant one-body part (``active_torque`` without a protocol) plus
-dashpot-free contact springs (``normal_contact`` / ``frictional_contact`` with gamma_n =
-gamma_t = 0), in simple shear at a constant rate (or no flow), solves a diagonal system every
-step: the step is a few passes over the particles and the pairs, and the generic
-:meth:`Simulation.step` spends ~90% of its time in Python around its numba kernels (issue 6,
-benchmarks/scaling/results.md). :func:`pc_steps` runs the *common* step, the same arithmetic
-as the generic path, calling the same kernels, in one compiled loop:
+A scene whose one-body resistance is the Stokes drag (``stokes_drag``), whose constant
+right-hand side is the one-body part (``active_torque`` without a protocol), with one contact
+law (``normal_contact`` / ``frictional_contact``: springs, with either no dashpot or the
+study's dashpot) and optionally ``lubrication``, in simple shear at a constant rate (or no
+flow). Without pair resistance the solve is diagonal (the contact-only scenes); with it
+(``PairLaw.on``: lubrication or the study's dashpot) it is the block LDL^T of
+:mod:`activesusp._kernels.blockldl` on the listed pairs. The generic :meth:`Simulation.step`
+spends most of its time in Python around its numba kernels (issues 6 and 13,
+benchmarks/scaling/results.md); :func:`pc_steps` runs the *common* step, the same arithmetic
+as the generic path, calling the same kernels and the same step policy
+(:mod:`activesusp._kernels.policy`), in one compiled loop:
 
-    geometry at the start (the listed pairs), springs, diagonal solve, adaptive dt,
-    predictor (Euler to the end of the step, stretches advanced, overlap check, stiffness
-    adapted as the generic predictor does), solve at the predicted state, step rejection
-    test, corrector (mean velocities, Heun stretches), overlap check, history commit,
-    stiffness adaptation, state update.
+    geometry at the start (the listed pairs), the solve (springs, pair blocks, factorization),
+    adaptive dt, predictor (Euler to the end of the step, stretches advanced, overlap check,
+    stiffness adapted as the generic predictor does), solve at the predicted state, step
+    rejection test, corrector (mean velocities, Heun stretches), overlap check, history
+    commit, stiffness adaptation, state update.
 
-Anything else is left to the generic step, by stopping *before* the step concerned, so that
-each exceptional case is handled (and diagnosed) in exactly one place:
+Anything else is left to the caller, by stopping *before* the step concerned, so that each
+exceptional case is handled (and diagnosed) in exactly one place:
 
-    the neighbour list must be rebuilt, the cell is due a Lees-Edwards reduction, the box is
-    too small for the interaction range, the step would be shortened to land on the run's
-    target, the step falls under dt_min, a predicted step is rejected (the generic step
-    retries it shorter), an overlap beyond the hard bound, any non-finite value.
+    the neighbour list must be rebuilt (the caller rebuilds it and calls again), the cell is
+    due a Lees-Edwards reduction, the box is too small for the interaction range, the step
+    would be shortened to land on the run's target, the step falls under dt_min, a
+    predicted step is rejected 16 times, an overlap beyond the hard bound, a failed solve,
+    any non-finite value (the generic step then takes the step, or raises the diagnostic).
 
 The plain NumPy reference is the generic path itself (``Simulation(..., fast_path=False)``);
 ``tests/kernels/test_fused.py`` compares the two step by step.
 
-Return codes of :func:`pc_steps` (``out_i[2]``): 0 the step budget ``max_steps`` is used up,
-1 the next step needs the generic path (the reasons above), 2 the run's target is reached,
-3 the output clock reached ``clock_due`` (an observer is due).
+Return codes of :func:`pc_steps` (``out_i[1]``): 0 the step budget ``max_steps`` is used up,
+1 the next step needs the generic path (``out_i[2]``: the reason, GENERIC_REASONS), 2 the
+run's target is reached, 3 the output clock reached ``clock_due`` (an observer is due).
 """
 
 from __future__ import annotations
@@ -43,14 +47,18 @@ from .policy import (MAX_ATTEMPTS, TILT_LIMIT, adaptive_dt, list_stale, predicti
                      remaining_time, retry_dt, shortens)
 from .cells import norm2 as _norm2
 from .cells import pair_geometry, reduced_basis, wrapped_displacement2
-from .contact import (adapted_stiffness, advance_stretch, contact_springs, contact_stats, heun_stretch,
-                      max_slip_speed, spring_rate)
+from .blockldl import assemble_blocks, block_factor, block_matvec, block_solve
+from .contact import (adapted_stiffness, advance_stretch, contact_springs, contact_stats, dashpot_rate, heun_stretch,
+                      jo_dashpot_blocks, max_slip_speed, spring_rate)
+from .lubrication import lubrication_blocks
 
 STOP_BUDGET, STOP_GENERIC, STOP_TARGET, STOP_DUE = 0, 1, 2, 3
+#: the reason of a stop for a neighbour-list rebuild (the caller rebuilds and calls again)
+REASON_REBUILD = 2
 #: out_i[2] after STOP_GENERIC
-GENERIC_REASONS = {0: "", 1: "box too small for the pair range", 2: "neighbour list rebuild", 3: "non-finite velocities",
+GENERIC_REASONS = {0: "", 1: "box too small for the pair range", 2: "neighbour list rebuild", 3: "non-finite velocities or a failed solve",
                    4: "non-finite speed", 5: "step under dt_min", 6: "shortened last step", 7: "Lees-Edwards reduction",
-                   8: "predicted overlap beyond the hard bound", 9: "non-finite predicted velocities",
+                   8: "predicted overlap beyond the hard bound", 9: "non-finite predicted velocities or a failed solve",
                    10: "predictor rejected 16 times", 11: "overlap beyond the hard bound",
                    12: "a pair moved more than the near-pair margin"}
 
@@ -103,6 +111,97 @@ def _solve(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, delta, F, T
         if v > m:
             m = v
     return ok, math.sqrt(m)
+
+
+@njit(cache=True)
+def _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L, delta, F, T):
+    """The sparse solve of a lubricated scene (Simulation.solve_velocities with the blockldl
+    backend): pair blocks of the lubrication and of the study's contact dashpot with their
+    affine right-hand side, the springs, the constant part, the block LDL^T and its residual
+    check. ``F``, ``T`` zeroed work arrays (left zeroed). Returns (a valid solve, the largest
+    |Delta_U|); not valid: a non-finite value, a pivot block not positive definite or a
+    residual above ``law.check_tol`` (the generic step then raises the diagnostic)."""
+    n = radius.shape[0]
+    P = pi.shape[0]
+    blocks = fac.blocks
+    blocks[:, :, :] = 0.0
+    if law.lub:
+        lubrication_blocks(pi, pj, rij, dist, radius, law.delta, law.xi_max, L, blocks, F, T, law.skip_contact)
+    if law.jo:
+        cn = 4.0 * kn * law.t_n if law.t_n > 0.0 else law.cn0
+        ct = 6.0 * kt * law.t_t if law.t_t > 0.0 else law.ct0
+        jo_dashpot_blocks(pi, pj, rij, dist, radius, cn, ct, L, blocks, F, T)
+    fn = np.empty(P)
+    ft = np.empty((P, 2))
+    contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, fn, ft, law.scaled)
+    b = fac.b
+    bn = 0.0
+    for k in range(n):
+        b[3 * k] = F[k, 0] + F0[k, 0]
+        b[3 * k + 1] = F[k, 1] + F0[k, 1]
+        b[3 * k + 2] = T[k] + T0[k]
+        F[k, 0] = 0.0
+        F[k, 1] = 0.0
+        T[k] = 0.0
+        bn += b[3 * k] ** 2 + b[3 * k + 1] ** 2 + b[3 * k + 2] ** 2
+    if not math.isfinite(bn):
+        return False, 0.0
+    for p in range(P):
+        for a in range(6):
+            for c in range(6):
+                if not math.isfinite(blocks[p, a, c]):
+                    return False, 0.0
+    assemble_blocks(law.diag, blocks, pi, pj, fac.perm, fac.pinv, fac.Apair, fac.Aflip, fac.Adiag, fac.Ax)
+    if block_factor(n, fac.Ap, fac.Ai, fac.Adiag, fac.Ax, fac.parent, fac.Lp, fac.Li, fac.Lx, fac.Dinv, fac.y,
+                    fac.mark, fac.stack, fac.order) >= 0:
+        return False, 0.0
+    block_solve(n, fac.perm, fac.Lp, fac.Li, fac.Lx, fac.Dinv, b, delta, fac.z)
+    r = fac.r
+    block_matvec(law.diag, blocks, pi, pj, delta, r)
+    rn = 0.0
+    xb = 0.0
+    m = 0.0
+    for q in range(3 * n):
+        rn += (r[q] - b[q]) ** 2
+        xb += delta[q] * b[q]
+    for k in range(n):
+        v = delta[3 * k] ** 2 + delta[3 * k + 1] ** 2
+        if v > m:
+            m = v
+    rel = math.sqrt(rn / bn) if bn > 0.0 else math.sqrt(rn)
+    # DirectSolver's checks: x^T b = x^T A x >= 0 and the relative residual
+    if not (math.isfinite(m) and rel <= law.check_tol and xb >= -1e-12 * math.sqrt(bn) * math.sqrt(
+            _sum_sq(delta))):
+        return False, 0.0
+    return True, math.sqrt(m)
+
+
+@njit(cache=True)
+def _sum_sq(x):
+    s = 0.0
+    for q in range(x.shape[0]):
+        s += x[q] * x[q]
+    return s
+
+
+@njit(cache=True)
+def _solve_any(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, law, fac, L, delta, F, T):
+    """The step's solve: the diagonal one of a contact scene, or the sparse one (``law.on``)."""
+    if law.on:
+        return _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L, delta, F, T)
+    return _solve(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, delta, F, T)
+
+
+@njit(cache=True)
+def _relaxation_rate(law, kn, kt, frictional, a_min, a_max):
+    """The fastest relaxation rate the step resolves (Stepper._relaxation_rate): the springs
+    against drag alone in a contact scene; with pair resistance none, except the study's
+    dashpot with t_n > 0 (NormalContact.max_relaxation_rate)."""
+    if not law.on:
+        return spring_rate(kn, kt if frictional else 0.0, a_min)
+    if law.jo and law.t_n > 0.0:
+        return dashpot_rate(kn, law.t_n, a_min, a_max, law.scaled)
+    return 0.0
 
 
 @njit(cache=True)
@@ -180,14 +279,26 @@ Clock = namedtuple("Clock", "clock step strain_target time_target clock_due quie
 #: what the loop reports: the start of the last step (prev_pos, prev_h, prev_clock), out_i,
 #: out_f (below)
 Report = namedtuple("Report", "prev_pos prev_h prev_clock out_i out_f")
+#: the pair resistance of a lubricated scene (``on`` False: the diagonal solve of a contact
+#: scene, and the rest is unused): lub / delta / xi_max / skip_contact the lubrication, jo /
+#: t_n / t_t / cn0 / ct0 the study's contact dashpot (c_n = 4 k_n t_n, else cn0; c_t = 6 k_t
+#: t_t, else ct0), scaled springs, diag (N, 3, 3) the one-body resistance, check_tol the
+#: residual bound of DirectSolver
+PairLaw = namedtuple("PairLaw", "on lub delta xi_max skip_contact jo t_n t_t cn0 ct0 scaled diag check_tol")
+#: the block factorization of the listed pairs (solve.BlockSymbolic: its analysis and work
+#: arrays) with blocks (P, 6, 6), b and r (3N,) work arrays
+Factor = namedtuple("Factor", "perm pinv Ap Ai Apair Aflip parent Lp Li Lx Dinv Adiag Ax y mark stack order z "
+                              "blocks b r")
 
 
 @njit(cache=True)
-def pc_steps(particles, one_body, contact, reference, control, clock, report):
+def pc_steps(particles, one_body, contact, reference, control, clock, report, law, fac):
     """Up to ``max_steps`` predictor-corrector steps of a diagonal contact scene, in place. The
     arguments are the named tuples above (:class:`Particles`, :class:`OneBody`,
     :class:`Contact`, :class:`ListReference`, :class:`StepControl`, :class:`Clock`,
-    :class:`Report`).
+    :class:`Report`, :class:`PairLaw`, :class:`Factor`). With ``law.on`` the solve is the
+    sparse one of a lubricated scene (every listed pair enters every step: the factorization's
+    pattern is the list's), else the diagonal one of a contact scene.
 
     State (updated in place): pos (N, 2) wrapped, image (N, 2) int64, angle, vel (N, 2),
     omega (N,), delta_out (3N,) the mean velocities of the last step, h_io (2, 2) the cell,
@@ -245,6 +356,8 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report):
     # the near-pair margin (see the check after the predictor): an adaptive step moves a
     # pair by at most ~6 max_displacement relative to each other
     near = max(10.0 * max_displacement, 0.02) if dt_fixed == 0.0 else max(0.05, 10.0 * max_displacement)
+    if law.on:
+        near = math.inf  # every listed pair: the factorization's pattern is the list's
     while done < max_steps:
         # --- the start of the step: would the generic context rebuild the list? -----------
         hr, _ = reduced_basis(h)
@@ -262,7 +375,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report):
                 hh[a, b] = h[a, 0] * h0inv_list[0, b] + h[a, 1] * h0inv_list[1, b] - (1.0 if a == b else 0.0)
         if list_stale(d_max, _norm2(hh), r_list, skin):
             stop = STOP_GENERIC
-            out_i[2] = 2
+            out_i[2] = REASON_REBUILD
             break
         rij_f, dist_f = pair_geometry(pos, h, hinv, full_pi, full_pj)
         # the near pairs: only they can touch within this step (checked below); the others
@@ -281,7 +394,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report):
         xi_s = xi0[idx]
         xi_p = np.zeros((m, 2))
         xi_new = np.zeros((m, 2))
-        ok, vmax = _solve(pi, pj, rij, dist, radius, xi_s, kn, kt, F0, T0, drag, delta, Fw, Tw)
+        ok, vmax = _solve_any(pi, pj, rij, dist, radius, xi_s, kn, kt, F0, T0, drag, law, fac, L, delta, Fw, Tw)
         if not ok:
             stop = STOP_GENERIC
             out_i[2] = 3
@@ -294,7 +407,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report):
         if dt_fixed > 0.0:
             dt = dt_fixed
         else:
-            dt = adaptive_dt(v, max_displacement, dt_max, spring_rate(kn, kt if frictional else 0.0, a_min))
+            dt = adaptive_dt(v, max_displacement, dt_max, _relaxation_rate(law, kn, kt, frictional, a_min, a_max))
         if dt_fixed == 0.0 and dt < dt_min:
             stop = STOP_GENERIC
             out_i[2] = 5
@@ -332,7 +445,8 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report):
             if auto:
                 kn_p, kt_p = adapted_stiffness(kn, kt, t, t_p, ov_p, xs_p, target_overlap, target_stretch, floor,
                                                frictional)
-            ok, vmax_p = _solve(pi, pj, rij_p, dist_p, radius, xi_p, kn_p, kt_p, F0, T0, drag, delta_p, Fw, Tw)
+            ok, vmax_p = _solve_any(pi, pj, rij_p, dist_p, radius, xi_p, kn_p, kt_p, F0, T0, drag, law, fac, L, delta_p,
+                                    Fw, Tw)
             if not ok:
                 reason = 9
                 break
@@ -345,7 +459,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report):
                 reason = 10  # never accepted: the generic step decides
                 break
             out_f[1] += 1.0
-            dt = retry_dt(v_p, max_displacement, spring_rate(kn, kt if frictional else 0.0, a_min))
+            dt = retry_dt(v_p, max_displacement, _relaxation_rate(law, kn, kt, frictional, a_min, a_max))
             if dt < dt_min:
                 reason = 5
                 break
@@ -357,7 +471,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report):
         # displacement of a pair over the step is at most ||L|| |r| dt (affine) plus
         # (1 + ||L|| dt / 2) 2 max|Delta| dt (the disturbance, mapped through the mid cell)
         dmax = max(vmax, vmax_p)
-        if lnorm * (r_list + skin) * dt + (1.0 + 0.5 * lnorm * dt) * 2.0 * dmax * dt >= near:
+        if not law.on and lnorm * (r_list + skin) * dt + (1.0 + 0.5 * lnorm * dt) * 2.0 * dmax * dt >= near:
             stop = STOP_GENERIC
             out_i[2] = 12
             break

@@ -212,8 +212,8 @@ class Interaction:
         return out
 
     def fused_kernel(self) -> str | None:
-        """Which part of the compiled contact loop (``activesusp.fastpath``) computes exactly
-        this interaction: "drag", "torque" or "contact"; None (default): none, and a scene with
+        """Which part of the compiled loop (``activesusp.fastpath``) computes exactly this
+        interaction: "drag", "torque", "contact" or "lubrication"; None (default): none, and a scene with
         this interaction takes the generic step. A subclass that changes the physics must not
         inherit the answer (the built-ins answer for their own class only)."""
         return None

@@ -306,14 +306,8 @@ class NormalContact(Interaction):
         ``X^A_11 = 4 k_n t_n 2 a^2 b^2 / s^3`` in parallel with the two drags in series
         (``a b / s``), ``k / (X^A_11 + a b / s)`` (< ~1/t_n; = k_n / (k_n t_n + 1/2) for unit
         spheres), the largest over the smallest and largest radii."""
-        a0, a1 = float(radius.min()), float(radius.max())
-        t_n = self.spec.relaxation_time
-        rate = 0.0
-        for a, b in ((a0, a0), (a0, a1), (a1, a1)):
-            s = a + b
-            k = self.kn * (0.5 * s if self.scaled else 1.0)
-            rate = max(rate, k / (8.0 * self.kn * t_n * a * a * b * b / s ** 3 + a * b / s))
-        return rate
+        return float(K.dashpot_rate(self.kn, self.spec.relaxation_time, float(radius.min()),
+                                    float(radius.max()), self.scaled))
 
     def _advance_history(self, ctx, ctx_new, delta, dt):
         return np.zeros((ctx_new.pi.shape[0], 2))

@@ -75,6 +75,9 @@ class Lubrication(Interaction):
         super().attach(sim)
         self.skip_contact = any(i.replaces_lubrication_in_contact() for i in sim.interactions if i is not self)
 
+    def fused_kernel(self):
+        return "lubrication" if type(self) is Lubrication else None
+
     def gap_regularization(self):
         return self.spec.delta
 

@@ -1,0 +1,205 @@
+"""Speed of the full model (issue 13): the target table, before and after, in one run.
+
+Run:  python benchmarks/scaling/full_model.py [--only NAME ...] [--rounds 3] [--exponent]
+Prints markdown tables and writes benchmarks/scaling/full_model.csv (results.md is written by
+hand from them, with the machine, date and load).
+
+Paths compared on the *same* warmed state (a deep copy), the segments interleaved round by
+round so a load burst hits both:
+
+  new     the default: the compiled step (activesusp.fastpath) with the block LDL^T
+  before  the generic Python step with qdldl (spd_check_every = 16), the default up to
+          commit 0a2def2 (``Simulation(fast_path=False)`` + ``DirectSolver("qdldl")``)
+
+Scenes (phi, T~_A, N): the demo's physics (stokes_drag + lubrication + frictional_contact mu = 1
++ active_torque, simple shear, the default step control and contact stiffness), and the
+contact-only ablation (no lubrication). Each is warmed up on the new path to strain ``WARM``
+(the random start relaxes, the automatic stiffness settles), then measured over ``rounds``
+segments of ``SEG`` strain per path. s/strain = median (CPU s/step) x median (steps/strain);
+CPU time (time.process_time) is robust to other jobs on this shared 2-core machine.
+
+The floor (issue 13): the linear algebra a step cannot avoid, the numeric block factorizations
+and triangular solves it performs (two per accepted step, one more per rejected prediction),
+timed alone on the matrix of the state at the end of the window; the ratio is the compiled
+step's CPU time over it.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import copy  # noqa: E402
+import csv  # noqa: E402
+import pathlib  # noqa: E402
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import subprocess  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from activesusp.scene import Scene  # noqa: E402
+from activesusp.solve import BlockSymbolic, DirectSolver  # noqa: E402
+
+HERE = pathlib.Path(__file__).resolve().parent
+WARM = 1.0
+
+FULL = {"stokes_drag": {}, "lubrication": {}, "frictional_contact": {"mu": 1.0}, "active_torque": {"torque": 20.0}}
+CONTACT = {"stokes_drag": {}, "frictional_contact": {"mu": 1.0}, "active_torque": {"torque": 20.0}}
+#: name: (interactions, N, phi, torque, segment strain, target s/strain)
+SCENES = {
+    "full N=500": (FULL, 500, 0.5, 20.0, 0.1, 0.5),
+    "full N=3000": (FULL, 3000, 0.5, 20.0, 0.05, 3.0),
+    "full N=10000": (FULL, 10000, 0.5, 20.0, 0.02, 12.0),
+    "full N=3000 T+110": (FULL, 3000, 0.5, 110.0, 0.02, 10.0),
+    "full N=3000 phi 0.7": (FULL, 3000, 0.7, 20.0, 0.02, 15.0),
+    "contact N=3000": (CONTACT, 3000, 0.5, 20.0, 0.05, 0.8),
+}
+EXPONENT_N = (500, 3000, 10000, 30000)
+
+
+def build(inter, n, phi, torque):
+    inter = copy.deepcopy(inter)
+    inter["active_torque"]["torque"] = torque
+    data = {"system": {"n": n, "phi": phi, "seed": 1}, "flow": {"kind": "simple_shear", "rate": 1.0},
+            "interactions": inter, "run": {"strain": 1.0}}
+    return Scene.from_dict(data).build_simulation()
+
+
+def before_path(sim):
+    """A deep copy of ``sim`` on the previous default: the generic step with qdldl."""
+    old = copy.deepcopy(sim)
+    old.fast_path = None
+    if old.uses_pair_resistance:
+        old.solver = DirectSolver("qdldl", spd_check_every=16)
+    return old
+
+
+def segment(sim, strain):
+    k0, g0 = sim.steps_run, sim.state.strain
+    c0, t0 = time.process_time(), time.perf_counter()
+    sim.run(strain=sim.state.strain + strain)
+    return (time.process_time() - c0, time.perf_counter() - t0, sim.steps_run - k0, sim.state.strain - g0)
+
+
+def floor(sim, reps=20):
+    """CPU s of one block factorization + one solve on the current matrix (median of reps)."""
+    cap = {}
+    solver = DirectSolver("blockldl")
+    orig = sim.solver
+
+    class Grab:
+        check_tol = orig.check_tol
+
+        def solve(self, system, rhs, x0=None):
+            cap["s"], cap["b"] = system, rhs
+            return solver.solve(system, rhs, x0)
+
+    sim.solver = Grab()
+    try:
+        sim.instantaneous()
+    finally:
+        sim.solver = orig
+    s, b = cap["s"], np.ascontiguousarray(cap["b"], dtype=np.float64)
+    pi, pj, blocks = s._pairs()
+    sym = BlockSymbolic(s.n, pi, pj)
+    diag = np.ascontiguousarray(s.diag)
+    out = []
+    for _ in range(reps):
+        c0 = time.process_time()
+        sym.factor(diag, blocks)
+        sym.solve(b)
+        out.append(time.process_time() - c0)
+    return statistics.median(out), sym.nnz_L, len(pi)
+
+
+def measure(name, rounds, before=True):
+    inter, n, phi, torque, seg, target = SCENES[name]
+    t0 = time.perf_counter()
+    sim = build(inter, n, phi, torque)
+    sim.run(strain=WARM)
+    warm_s = time.perf_counter() - t0
+    print(f"{name}: warmed to strain {WARM} in {warm_s:.0f} s ({sim.steps_run} steps)", flush=True)
+    paths = {"new": sim}
+    if before:
+        paths["before"] = before_path(sim)
+    res = {p: [] for p in paths}
+    r0 = (sim.fast_path.retries, sim.fast_path.steps) if sim.fast_path is not None else (0, 0)
+    for _ in range(rounds):
+        for p, s in paths.items():
+            res[p].append(segment(s, seg))
+    row = {"scene": name, "n": n, "phi": phi, "torque": torque, "target": target, "warm_s": warm_s}
+    for p, segs in res.items():
+        cpu_step = statistics.median(c / k for c, _, k, _ in segs)
+        wall_step = statistics.median(w / k for _, w, k, _ in segs)
+        sps = statistics.median(k / g for _, _, k, g in segs)
+        row[f"{p}_cpu_ms_step"] = 1e3 * cpu_step
+        row[f"{p}_wall_ms_step"] = 1e3 * wall_step
+        row[f"{p}_steps_strain"] = sps
+        row[f"{p}_s_strain"] = cpu_step * sps
+    fp = sim.fast_path
+    if fp is not None:
+        retries, steps = fp.retries - r0[0], fp.steps - r0[1]
+        row["retries_per_step"] = retries / max(steps, 1)
+        row["handed_over"] = dict(fp.handed_over)
+        row["rebuilds"] = fp.rebuilds
+    if sim.uses_pair_resistance:
+        f, nnzl, npairs = floor(sim)
+        per_step = (2.0 + row.get("retries_per_step", 0.0)) * f
+        row.update(floor_ms_step=1e3 * per_step, floor_ratio=row["new_cpu_ms_step"] / (1e3 * per_step),
+                   nnz_L_blocks=nnzl, pairs=npairs)
+    print(row, flush=True)
+    return row
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--only", nargs="*", default=None, help="scene names (default: all)")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--exponent", action="store_true", help="also the new path's cost at N = 500 ... 30000")
+    ap.add_argument("--out", default=str(HERE / "full_model.csv"))
+    args = ap.parse_args()
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                            cwd=HERE).stdout.strip()
+    print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, commit {commit}, {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
+    rows = [measure(name, args.rounds) for name in (args.only or SCENES)]
+    exp_rows = []
+    if args.exponent:
+        for n in EXPONENT_N:
+            key = f"full N={n}"
+            SCENES.setdefault(key, (FULL, n, 0.5, 20.0, 0.02 if n > 3000 else 0.05, float("nan")))
+            exp_rows.append(measure(key, max(1, args.rounds - 1), before=False))
+    allrows = rows + exp_rows
+    keys = sorted({k for r in allrows for k in r}, key=lambda k: (k not in ("scene", "n"), k))
+    with open(args.out, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(allrows)
+    print("\n| scene | before s/strain | new s/strain | target | met | speed-up | steps/strain (before, new) | "
+          "new CPU ms/step | floor ms/step | step / floor |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        b = r.get("before_s_strain", float("nan"))
+        print(f"| {r['scene']} | {b:.3g} | {r['new_s_strain']:.3g} | {r['target']:g} | "
+              f"{'yes' if r['new_s_strain'] <= r['target'] else 'no'} | {b / r['new_s_strain']:.2f}x | "
+              f"{r.get('before_steps_strain', float('nan')):.0f}, {r['new_steps_strain']:.0f} | "
+              f"{r['new_cpu_ms_step']:.3g} | {r.get('floor_ms_step', float('nan')):.3g} | "
+              f"{r.get('floor_ratio', float('nan')):.2f} |")
+    if exp_rows:
+        ns = np.array([r["n"] for r in exp_rows], dtype=float)
+        b1, _ = np.polyfit(np.log(ns), np.log([r["new_cpu_ms_step"] for r in exp_rows]), 1)
+        b2, _ = np.polyfit(np.log(ns), np.log([r["new_s_strain"] for r in exp_rows]), 1)
+        print("\n| N | s/strain | steps/strain | CPU ms/step | floor ms/step | step / floor |\n|---|---|---|---|---|---|")
+        for r in exp_rows:
+            print(f"| {r['n']} | {r['new_s_strain']:.3g} | {r['new_steps_strain']:.0f} | {r['new_cpu_ms_step']:.3g} | "
+                  f"{r['floor_ms_step']:.3g} | {r['floor_ratio']:.2f} |")
+        print(f"\nexponent: s/step ~ N^{b1:.2f}, s/strain ~ N^{b2:.2f}")
+
+
+if __name__ == "__main__":
+    main()
