@@ -146,11 +146,7 @@ def _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L
         bn += b[3 * k] ** 2 + b[3 * k + 1] ** 2 + b[3 * k + 2] ** 2
     if not math.isfinite(bn):
         return False, 0.0
-    for p in range(P):
-        for a in range(6):
-            for c in range(6):
-                if not math.isfinite(blocks[p, a, c]):
-                    return False, 0.0
+    # a NaN in a block reaches a pivot (not positive definite), an inf the residual: no scan
     assemble_blocks(law.diag, blocks, pi, pj, fac.perm, fac.pinv, fac.Apair, fac.Aflip, fac.Adiag, fac.Ax)
     if block_factor(n, fac.Ap, fac.Ai, fac.Adiag, fac.Ax, fac.parent, fac.Lp, fac.Li, fac.Lx, fac.Dinv, fac.y,
                     fac.mark, fac.stack, fac.order) >= 0:
@@ -352,7 +348,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
     out_f[1] = 0.0
     full_pi, full_pj = pi, pj
     P = pi.shape[0]
-    sel = np.empty(P, dtype=np.int64)
+    sel = np.arange(P)
     # the near-pair margin (see the check after the predictor): an adaptive step moves a
     # pair by at most ~6 max_displacement relative to each other
     near = max(10.0 * max_displacement, 0.02) if dt_fixed == 0.0 else max(0.05, 10.0 * max_displacement)
@@ -382,16 +378,21 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
         # have no stretch and no force at any geometry of the step, so every pair kernel
         # runs over the near pairs, in list order (the same sums as over the whole list)
         m = 0
-        for q in range(P):
-            if dist_f[q] - radius[full_pi[q]] - radius[full_pj[q]] < near:
-                sel[m] = q
-                m += 1
-        idx = sel[:m]
-        pi = full_pi[idx]
-        pj = full_pj[idx]
-        rij = rij_f[idx]
-        dist = dist_f[idx]
-        xi_s = xi0[idx]
+        if law.on:  # every pair (the factorization's pattern): no gather
+            m = P
+            idx = sel
+            pi, pj, rij, dist, xi_s = full_pi, full_pj, rij_f, dist_f, xi0  # xi0 is written at the commit only
+        else:
+            for q in range(P):
+                if dist_f[q] - radius[full_pi[q]] - radius[full_pj[q]] < near:
+                    sel[m] = q
+                    m += 1
+            idx = sel[:m]
+            pi = full_pi[idx]
+            pj = full_pj[idx]
+            rij = rij_f[idx]
+            dist = dist_f[idx]
+            xi_s = xi0[idx]
         xi_p = np.zeros((m, 2))
         xi_new = np.zeros((m, 2))
         ok, vmax = _solve_any(pi, pj, rij, dist, radius, xi_s, kn, kt, F0, T0, drag, law, fac, L, delta, Fw, Tw)
