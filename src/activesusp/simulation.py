@@ -346,19 +346,31 @@ class Simulation:
 
         One time step, in order (data flows one way)::
 
-            ctx   <- geometry: refresh the neighbour pairs if any particle may have moved
-                     more than half the skin (Lees-Edwards-aware), pair vectors r_ij
+            ctx   <- geometry: refresh the neighbour pairs if a pair within range could be
+                     missing (2 max|displacement| + ||h h0^-1 - I|| r_list > skin, the
+                     Lees-Edwards-aware rule of policy.list_stale), pair vectors r_ij
             for each interaction, in scene order:
                 diag, blocks += its resistance        (if it declares resistance)
                 F, T        += its forces/torques     (if it declares a right-hand side)
-            Delta <- solve (diag + blocks) Delta = (F, T)   (diagonal when only drag resists)
-            dt    <- fixed, or max_displacement / fastest relative surface speed
-            [pc]  predict, re-solve at the predicted configuration, average the velocities
+            Delta <- solve (diag + blocks) Delta = (F, T)   (diagonal when only drag resists,
+                     else the block LDL^T, checked: SPD pivots, residual)
+            dt    <- fixed, or max_displacement / fastest relative speed (particles, contact
+                     slip, affine), at most dt_max and STIFF_DT / the fastest relaxation rate;
+                     shortened to land on the target or a protocol breakpoint
+            [pc]  predict (Euler), re-solve at the predicted configuration; a prediction that
+                     moves faster than the step resolves is retried shorter; average
             state <- advance positions in fractional coordinates of the cell, advance the
                      cell with the flow (Lees-Edwards tilt; lattice reduction), wrap
             interactions advance their histories (contact stretches) with the same Delta
+                     (Heun for pc), check the overlaps, adapt the automatic stiffness
             observers whose interval has elapsed record (stress only when one asks)
 
+        The rules (step size, rejection, landing, target reached, list staleness) are the
+        functions of :mod:`activesusp._kernels.policy`. For the scenes it admits
+        (:func:`activesusp.fastpath.ineligible`) the compiled step runs exactly these lines
+        for many steps per call, calling the same kernels and rules, and leaves every
+        exceptional step (a lattice reduction, a shortened last step, a failure) to the
+        generic step (:class:`activesusp.stepper.Stepper`).
         The last step is shortened so the run ends exactly at ``strain`` (or ``time``).
         SIGINT/SIGTERM end the run after the current step; observers then write a valid
         trajectory and a checkpoint (``status`` "interrupted") and ``run`` raises
