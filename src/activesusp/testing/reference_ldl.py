@@ -1,7 +1,7 @@
 """Plain NumPy reference of the block LDL^T (:mod:`activesusp._kernels.blockldl`).
 
-Dense and obvious: the matrix is assembled as a dense 3N x 3N array (``A_ij`` from the
-pair blocks as docs/internals.md defines them), permuted by the particle order, and factored
+Dense and obvious: the matrix is assembled as a dense 3N x 3N array (the assembly's reference,
+``A_ij`` from the pair blocks as docs/internals.md defines them), permuted by the particle order, and factored
 block by block with the textbook recurrence ``D_k = A_kk - sum_{c<k} L_kc D_c L_kc^T``,
 ``L_ik = (A_ik - sum_{c<k} L_ic D_c L_kc^T) D_k^-1`` (Golub & Van Loan, Matrix Computations,
 4th ed., section 4.1, the LDL^T factorization by blocks). O(N^3): for tests only.
@@ -11,21 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from .reference_assembly import dense_matrix as _dense
+
 
 def dense_matrix(diag, blocks, pi, pj) -> np.ndarray:
-    """The 3N x 3N resistance matrix: one-body blocks plus the pair blocks (ij part and its
-    transpose, as the assembly stores them)."""
-    n = diag.shape[0]
-    A = np.zeros((3 * n, 3 * n))
-    for i in range(n):
-        A[3 * i:3 * i + 3, 3 * i:3 * i + 3] += diag[i]
-    for p, (i, j) in enumerate(zip(pi, pj)):
-        B = blocks[p]
-        A[3 * i:3 * i + 3, 3 * i:3 * i + 3] += B[:3, :3]
-        A[3 * j:3 * j + 3, 3 * j:3 * j + 3] += B[3:, 3:]
-        A[3 * i:3 * i + 3, 3 * j:3 * j + 3] += B[:3, 3:]
-        A[3 * j:3 * j + 3, 3 * i:3 * i + 3] += B[:3, 3:].T
-    return A
+    """The 3N x 3N resistance matrix (:func:`activesusp.testing.reference_assembly.dense_matrix`)."""
+    return _dense(diag.shape[0], diag, blocks, pi, pj)
 
 
 def block_ldl(A: np.ndarray, perm: np.ndarray):
