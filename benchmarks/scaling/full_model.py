@@ -170,11 +170,15 @@ def main():
     rows = [measure(name, args.rounds) for name in (args.only or SCENES)]
     exp_rows = []
     if args.exponent:
+        done = {r["scene"]: r for r in rows}
         for n in EXPONENT_N:
             key = f"full N={n}"
-            SCENES.setdefault(key, (FULL, n, 0.5, 20.0, 0.02 if n > 3000 else 0.05, float("nan")))
+            if key in done:  # measured above (with the before path): the same scene
+                exp_rows.append(done[key])
+                continue
+            SCENES.setdefault(key, (FULL, n, 0.5, 20.0, 0.01 if n > 10000 else 0.02, float("nan")))
             exp_rows.append(measure(key, max(1, args.rounds - 1), before=False))
-    allrows = rows + exp_rows
+    allrows = rows + [r for r in exp_rows if r not in rows]
     keys = sorted({k for r in allrows for k in r}, key=lambda k: (k not in ("scene", "n"), k))
     with open(args.out, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys)
