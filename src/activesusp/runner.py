@@ -6,7 +6,8 @@ A run directory holds::
     trajectory.gsd    frames (HOOMD schema, 2D; readable by gsd, OVITO, freud)
     rheology.csv      one row per logged step
     checkpoint.npz    the full state; ``activesusp resume DIR`` continues from it exactly
-    summary.json      run metadata; "status" is "running" until the run ends, then
+    summary.json      run metadata (version, git commit, machine, N, phi, seed, the resolved
+                      scene's parameters, cost); "status" is "running" until the run ends, then
                       "completed", "interrupted" or "failed" (with the diagnostic)
     snapshot.png      the final configuration coloured by Omega_z / Omega_0
 
@@ -90,6 +91,43 @@ def _stress_row(sim):
     return row
 
 
+def git_commit() -> str | None:
+    """The git commit of the activesusp source that runs (an editable install in a git
+    checkout), with ``+dirty`` when it has uncommitted changes; None otherwise."""
+    if not hasattr(git_commit, "_value"):
+        import subprocess
+
+        src = Path(__file__).resolve().parent
+        value = None
+        try:
+            head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=src, capture_output=True, text=True, timeout=5)
+            if head.returncode == 0 and head.stdout.strip():
+                value = head.stdout.strip()
+                dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "."], cwd=src,
+                                       capture_output=True, text=True, timeout=5)
+                if dirty.returncode == 0 and dirty.stdout.strip():
+                    value += "+dirty"
+        except (OSError, subprocess.SubprocessError):
+            value = None
+        git_commit._value = value
+    return git_commit._value
+
+
+def _short(x: float) -> float:
+    """A measured float written with 12 significant digits (0.4999999999999999 -> 0.5): the
+    shortest decimal that carries its precision, not the round-off of its computation."""
+    return float(f"{x:.12g}")
+
+
+def scene_parameters(scene: Scene) -> dict:
+    """The resolved scene's key parameters (summary.json ``scene``): system, flow and every
+    interaction with all its parameters (defaults filled in), and the step control."""
+    d = scene.to_dict()
+    return {"system": d["system"], "flow": d["flow"], "interactions": d["interactions"],
+            "run": {k: d["run"][k] for k in ("strain", "time", "integrator", "dt", "max_displacement", "solver")
+                    if k in d["run"]}}
+
+
 def summary_dict(sim, scene: Scene, status: str, error: str | None = None, started: str = "") -> dict:
     run_strain = getattr(sim, "last_run_strain", sim.state.strain)
     wall = float(sim.elapsed_wall_time)
@@ -97,12 +135,16 @@ def summary_dict(sim, scene: Scene, status: str, error: str | None = None, start
         "status": status,
         "error": error,
         "activesusp_version": __version__,
+        "git_commit": git_commit(),
         "machine": platform.platform(),
+        "python": platform.python_version(),
         "started": started,
         "finished": None if status == "running" else _now(),
         "updated": _now(),
         "n": sim.state.n,
-        "phi": sim.state.area_fraction,
+        "phi": _short(sim.state.area_fraction),
+        "seed": scene.system.seed,
+        "scene": scene_parameters(scene),
         "steps": int(sim.state.step),
         "steps_this_run": int(sim.steps_run),
         "strain": float(sim.state.strain),

@@ -59,10 +59,24 @@ def test_run_directory_contents(tmp_path, scene_file):
     out = tmp_path / "out"
     assert main(["run", str(scene_file), "-o", str(out)] + SMALL) == EXIT_OK
     assert {"scene.toml", "trajectory.gsd", "rheology.csv", "summary.json", "checkpoint.npz", "snapshot.png"} <= set(_files(out))
-    summary = json.loads((out / "summary.json").read_text())
+    text = (out / "summary.json").read_text()
+    summary = json.loads(text)
     assert summary["status"] == "completed"
     assert summary["strain"] == pytest.approx(0.2)
     assert summary["seconds_per_strain"] > 0
+    # what the run was: the measured area fraction without its round-off, the seed, the
+    # resolved scene's parameters (defaults filled in), the version and the source's commit
+    assert summary["phi"] == 0.3 and '"phi": 0.3,' in text
+    assert summary["n"] == 40 and summary["seed"] == 1
+    sc = summary["scene"]
+    assert sc["system"]["phi"] == 0.3 and sc["flow"] == {"kind": "simple_shear", "rate": 1.0}
+    assert sc["interactions"]["active_torque"]["torque"] == 20.0
+    assert sc["interactions"]["lubrication"]["delta"] == 1e-3 and "xi_max" in sc["interactions"]["lubrication"]
+    assert sc["run"]["max_displacement"] == 1e-2
+    assert summary["activesusp_version"] and summary["python"]
+    commit = summary["git_commit"]
+    assert commit is None or (len(commit.split("+")[0]) == 40 and all(
+        c in "0123456789abcdef" for c in commit.split("+")[0]))
     with gsd.hoomd.open(out / "trajectory.gsd") as traj:
         assert len(traj) >= 2
         assert traj[-1].log["simulation/strain"][0] == pytest.approx(0.2)
