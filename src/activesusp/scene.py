@@ -95,7 +95,7 @@ class RunSpec:
     dt_min: float = 1e-8
     dt_max: float = 0.05
     solver: str = attrs.field(default="auto", validator=attrs.validators.in_(("auto", "diagonal", "direct", "cg")))
-    skin: float = attrs.field(default=0.3, validator=_pos)
+    skin: float | None = attrs.field(default=None, validator=attrs.validators.optional(_pos))
     max_overlap: float = attrs.field(default=0.1, validator=_pos)
 
     def __attrs_post_init__(self):

@@ -23,6 +23,11 @@ from .state import State
 #: a run whose target clock (strain or time) has not moved for this many consecutive steps
 #: stops with a diagnostic (kind "stalled") instead of looping forever
 STALL_STEPS = 10_000
+#: the default neighbour-list skin (units of a): 0.3, and 0.2 where pairs resist (lubrication,
+#: dashpots), measured on the full model: 4% / 8.5% / 14% faster per step than 0.3 at
+#: N = 500 / 3000 / 3000 with phi 0.7 (the listed pairs fill the factorization's pattern)
+SKIN_DEFAULT = 0.3
+SKIN_PAIR_RESISTANCE = 0.2
 
 
 @attrs.define(eq=False)
@@ -98,7 +103,8 @@ class Simulation:
         optionally ``next_due(sim)``, the output clock (strain, or time without flow) from
         which ``observe`` next records: the fused steps then run up to it; an observer without
         it is called after every step)
-    skin : neighbour-list skin in units of a (default 0.3)
+    skin : neighbour-list skin in units of a (default None: 0.2 where pairs resist, i.e. with
+        lubrication or dashpots, else 0.3; a performance knob only)
     max_overlap : hard bound on any overlap relative to the smaller radius; beyond it the
         run stops with a diagnostic (default 0.1)
     fast_path : take the fused compiled step where the scene allows it (drag, active torque,
@@ -123,7 +129,7 @@ class Simulation:
         integrator: IntegratorSpec | None = None,
         solver="auto",
         observers: Sequence = (),
-        skin: float = 0.3,
+        skin: float | None = None,
         max_overlap: float = 0.1,
         fast_path: bool = True,
     ):
@@ -134,7 +140,7 @@ class Simulation:
         self.interactions = list(interactions)
         self.integrator = integrator if integrator is not None else IntegratorSpec()
         self.observers = list(observers)
-        self.skin = float(skin)
+        self._skin_arg = skin
         self.max_overlap = float(max_overlap)
         for inter in self.interactions:
             problems = inter.declaration_errors()
@@ -168,6 +174,12 @@ class Simulation:
             inter.attach(self)
         self.pairwise = [i for i in self.interactions if i.pairwise]
         self.cutoff = max([i.cutoff(state.radius) for i in self.pairwise], default=0.0)
+        self.uses_pair_resistance = any(i.has_pair_resistance() for i in self.interactions)
+        # the skin only trades list rebuilds against listed pairs (the dynamics do not depend
+        # on it): where pairs resist, every listed pair enters the factorization's pattern
+        # and fills it, and 0.2 is faster than 0.3 (benchmarks/scaling/results.md)
+        self.skin = float(skin) if skin is not None else (SKIN_PAIR_RESISTANCE if self.uses_pair_resistance
+                                                          else SKIN_DEFAULT)
         self.neighbors = None
         if self.pairwise:
             from .neighbors import NeighborList
@@ -177,7 +189,6 @@ class Simulation:
         # the neighbour list lives in self.neighbors (saved_state() puts it back for checkpoints)
         for k in [k for k in self.state.extra if k.startswith("neighbors.")]:
             del self.state.extra[k]
-        self.uses_pair_resistance = any(i.has_pair_resistance() for i in self.interactions)
         self.solver = self._make_solver(solver)
         from .stepper import Stepper
 
