@@ -140,17 +140,28 @@ def test_gsd_frames_match_state(tmp_path):
             assert f.configuration.box[3] == pytest.approx(st.box.xy, rel=1e-6)
             pos = f.particles.position
             assert np.all(pos[:, 2] == 0)
-            np.testing.assert_allclose(pos[:, :2], st.pos - st.box.h @ [0.5, 0.5], atol=2e-5)
+            # about the lab origin, in the centred box: the image written is st.pos - h m
+            m = (st.box.fractional(st.pos) >= 0.5).astype(np.int64)
+            np.testing.assert_allclose(pos[:, :2], st.pos - m @ st.box.h.T, atol=2e-5)
+            frac = st.box.fractional(np.asarray(pos[:, :2], dtype=np.float64))
+            assert np.all(frac >= -0.5 - 1e-6) and np.all(frac < 0.5 + 1e-6)
             q = f.particles.orientation
             ang = 2 * np.arctan2(q[:, 3], q[:, 0])
             np.testing.assert_allclose(np.angle(np.exp(1j * (ang - st.angle))), 0, atol=1e-6)
             np.testing.assert_allclose(f.particles.diameter, 2 * st.radius)
             assert f.particles.types == ["A", "B"]
             np.testing.assert_array_equal(f.particles.typeid, st.typeid)
-            np.testing.assert_array_equal(f.particles.image[:, :2], st.image)
+            np.testing.assert_array_equal(f.particles.image[:, :2], st.image + m)
             log = f.log
             np.testing.assert_array_equal(log["particles/omega_z"], st.omega)
-            np.testing.assert_array_equal(log["particles/velocity"], st.vel)
+            # the velocity of the image written (under shear an image one box lower moves
+            # gammadot Ly slower), also as the standard 3-vector
+            L = sim.flow.gradient(sim.rate)
+            vc = st.vel - m @ (L @ st.box.h).T
+            np.testing.assert_allclose(log["particles/velocity"], vc, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(f.particles.velocity[:, :2], vc, rtol=1e-6, atol=1e-5)
+            assert np.all(f.particles.velocity[:, 2] == 0)
+            np.testing.assert_array_equal(log["simulation/velocity_gradient"], L)
             np.testing.assert_allclose(log["particles/omega_over_omega0"], st.omega / w0)
             assert log["simulation/strain"][0] == st.strain and log["simulation/time"][0] == st.time
             assert log["simulation/step"][0] == st.step
@@ -357,7 +368,7 @@ def test_general_cell_positions_are_rotated(tmp_path):
     Rg = f.log["box/rotation"]
     np.testing.assert_allclose(Rg, R.T, atol=1e-12)
     np.testing.assert_allclose(f.configuration.box[[0, 1, 3]], [20.0, 16.0, 0.2], rtol=1e-6)
-    back = f.particles.position[:, :2] @ Rg + st.box.h @ [0.5, 0.5]  # R^T (x_gsd) + centre
+    back, _ = st.box.wrap(f.particles.position[:, :2] @ Rg)  # R^T x_gsd, back into the cell
     np.testing.assert_allclose(back, st.pos, atol=5e-5)
 
 
@@ -385,3 +396,70 @@ def test_observers_with_a_real_simulation_and_restart(tmp_path):
     data = np.genfromtxt(tmp_path / "r.csv", delimiter=",", names=True, deletechars="")
     np.testing.assert_array_equal(data["step"], [0, 2, 4, 6, 8, 10, 12, 14, 16])
     np.testing.assert_allclose(data["active_torque.torque_z"], 20.0)
+
+
+def test_gsd_unwrapped_positions_are_continuous_through_lattice_reductions(tmp_path):
+    """Drag and torque only: no particle moves relative to the flow, so every unwrapped GSD
+    position (position + image . (a1, a2) of its frame's box) must follow the affine motion
+    x(t) = x(0) + gamma(t) (y(0), 0) exactly (to float32), through the Lees-Edwards lattice
+    reductions at strain 0.5, 1.5 and 2.5. The convention before (positions about the cell
+    centre) jumped by Lx/2 at every reduction."""
+    from activesusp import Simulation, StokesDrag
+
+    st = State.random(n=60, phi=0.3, seed=4)
+    path = tmp_path / "traj.gsd"
+    sim = Simulation(st, SimpleShear(rate=1.0), [StokesDrag(), ActiveTorque(torque=20.0)],
+                     observers=[GSDTrajectory(path, every=0.25)])
+    sim.run(strain=3.0)
+    with gsd.hoomd.open(path, "r") as traj:
+        frames = list(traj)
+    assert len(frames) == 13
+    xys = []
+    unwrapped = []
+    for f in frames:
+        lx, ly, _, xy = (float(v) for v in f.configuration.box[:4])
+        a1, a2 = np.array([lx, 0.0]), np.array([xy * ly, ly])
+        img = f.particles.image[:, :2].astype(np.float64)
+        unwrapped.append(f.particles.position[:, :2].astype(np.float64) + img[:, :1] * a1 + img[:, 1:] * a2)
+        xys.append(xy)
+    assert sum(b < a for a, b in zip(xys, xys[1:])) == 3  # three lattice reductions (the tilt drops)
+    u0 = unwrapped[0]
+    for f, u in zip(frames, unwrapped):
+        gamma = float(f.log["simulation/strain"][0])
+        expected = u0 + gamma * np.stack([u0[:, 1], np.zeros(len(u0))], axis=1)
+        np.testing.assert_allclose(u, expected, rtol=0, atol=2e-4 * (1.0 + gamma) * lx)
+    # the project's reader gives back the simulation's wrapped state and velocities
+    from activesusp.analysis.frames import Frame
+
+    back = Frame.from_gsd(frames[-1])
+    np.testing.assert_allclose(back.pos, sim.state.pos, atol=1e-4)
+    np.testing.assert_allclose(back.vel, sim.state.vel, atol=1e-9)
+
+
+def test_gsd_lab_positions_are_continuous_through_kraynik_reinelt_remaps(tmp_path):
+    """Planar extension, drag and torque only: R^T (position + image . (a1, a2)) of every frame
+    (its own box and rotation) follows the affine motion X(t) = exp(L t) X(0) exactly (to
+    float32) through the Kraynik-Reinelt remaps, although the written box and R jump there."""
+    from activesusp import PlanarExtension, Simulation, StokesDrag
+
+    st = State.random(n=60, phi=0.3, seed=5)
+    path = tmp_path / "traj.gsd"
+    sim = Simulation(st, PlanarExtension(rate=1.0), [StokesDrag(), ActiveTorque(torque_abs=5.0)],
+                     observers=[GSDTrajectory(path, every=0.2)])
+    sim.run(strain=2.4)
+    with gsd.hoomd.open(path, "r") as traj:
+        frames = list(traj)
+    lab, rots, lxs = [], [], []
+    for f in frames:
+        lx, ly, _, xy = (float(v) for v in f.configuration.box[:4])
+        lxs.append(lx)
+        hg = np.array([[lx, xy * ly], [0.0, ly]])
+        R = np.asarray(f.log["box/rotation"], dtype=np.float64)
+        u = f.particles.position[:, :2].astype(np.float64) + f.particles.image[:, :2].astype(np.float64) @ hg.T
+        lab.append(u @ R)  # R^T u
+        rots.append(R)
+    assert sum(b < a - 1e-6 for a, b in zip(lxs, lxs[1:])) >= 2  # the cell was remapped twice on the way
+    for f, x in zip(frames, lab):
+        t = float(f.log["simulation/time"][0])
+        expected = lab[0] * np.exp([t, -t])
+        np.testing.assert_allclose(x, expected, rtol=0, atol=2e-4 * np.exp(t) * 30)

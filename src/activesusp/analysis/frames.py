@@ -87,22 +87,34 @@ class Frame:
     def from_gsd(cls, f) -> "Frame":
         """From a ``gsd.hoomd.Frame`` written by :class:`activesusp.observe.GSDTrajectory`.
 
-        GSD positions are relative to the cell centre and rotated by R (``log/box/rotation``,
-        identity for Lees-Edwards); lab = R^T (position + (a1 + a2)/2)."""
+        GSD positions are about the lab origin in the box centred there, rotated by R
+        (``log/box/rotation``, identity for Lees-Edwards): lab = R^T position, wrapped back
+        into the cell [0, 1)^2, and the velocity of that image shifted back by L (the
+        ``simulation/velocity_gradient`` of the frame). Files written before that key existed
+        held positions about the cell centre: lab = R^T (position + (a1 + a2)/2)."""
         lx, ly, _, xy = (float(v) for v in f.configuration.box[:4])
         log = f.log or {}
         R = np.asarray(log.get("box/rotation", np.eye(2)), dtype=np.float64).reshape(2, 2)
         gbox = Box.rectangle(lx, ly, xy)
         n = int(f.particles.N)
-        x = (np.asarray(f.particles.position, dtype=np.float64)[:, :2] + gbox.h @ [0.5, 0.5]) @ R
         box = Box(R.T @ gbox.h)
+        p = np.asarray(f.particles.position, dtype=np.float64)[:, :2]
+        grad = log.get("simulation/velocity_gradient")
+        if grad is None:  # the convention before: about the cell centre, inside the cell
+            x = (p + gbox.h @ [0.5, 0.5]) @ R
+            shift_v = np.zeros((n, 2))
+        else:
+            xl = p @ R
+            x, _ = box.wrap(xl)
+            Lg = np.asarray(grad, dtype=np.float64).reshape(2, 2)
+            shift_v = (x - xl) @ (R.T @ Lg @ R).T  # the image written moved at L (x_l - x) less
 
         def scalar(key, default):
             v = log.get(key)
             return float(np.ravel(v)[0]) if v is not None and np.size(v) else default
 
         vel = log.get("particles/velocity")
-        vel = np.zeros((n, 2)) if vel is None else np.asarray(vel, dtype=np.float64).reshape(n, 2) @ R
+        vel = np.zeros((n, 2)) if vel is None else np.asarray(vel, dtype=np.float64).reshape(n, 2) @ R + shift_v
         omega = np.asarray(log.get("particles/omega_z", np.zeros(n)), dtype=np.float64)
         bonds = fn = ft = None
         m = int(f.bonds.N)

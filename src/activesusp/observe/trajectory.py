@@ -6,22 +6,33 @@ configuration
     ``box`` = ``[Lx, Ly, 0, xy, 0, 0]`` from :meth:`Box.to_gsd` (xy = Lees-Edwards offset / Ly),
     ``dimensions`` = 2, ``step``.
 particles
-    ``position`` (N,3) float32, z = 0: the wrapped centre relative to the cell centre
-    (HOOMD boxes are centred at the origin), ``R (x - (a1 + a2)/2)``; ``orientation`` the
-    quaternion ``(cos(phi/2), 0, 0, sin(phi/2))`` of the angle phi about z; ``diameter`` =
-    2 radius; ``typeid``/``types`` ("A", "B", ... per species); ``image`` (N,3), with
-    unwrapped = position + image_x a1 + image_y a2.
+    ``position`` (N,3) float32, z = 0: the position about the *lab origin* (the flow's
+    zero-velocity line of simple shear, the stagnation point of planar extension), rotated by
+    R and shifted by a lattice vector into the HOOMD box centred at the origin (fractional
+    coordinates in [-1/2, 1/2)); ``image`` (N,3) counts that shift too, so
+    ``position + image_x a1 + image_y a2`` is the simulation's unwrapped position (times R):
+    continuous from frame to frame through every Lees-Edwards lattice reduction, and through
+    every Kraynik-Reinelt remap once rotated back by R^T (``log/box/rotation``; R is the
+    identity for Lees-Edwards cells). ``velocity`` (N,3), z = 0: the lab-frame velocity of
+    the particle *at the written position* (an image displaced by h m moves at L h m more:
+    under Lees-Edwards a particle written one box below moves gammadot Ly slower), in
+    a |gammadot|. ``orientation`` the quaternion ``(cos(phi/2), 0, 0, sin(phi/2))`` of the
+    angle phi about z (plus R's angle); the spin is ``log/particles/omega_z`` (the dynamics
+    are overdamped: no ``angmom`` or ``moment_inertia`` is written, they would be zero or
+    meaningless); ``diameter`` = 2 radius; ``typeid``/``types`` ("A", "B", ... per species).
 bonds
     the current contacts from every interaction with ``bonds(sim)``: ``N``, ``group`` (M,2),
     ``types`` = ["contact"].
 log
-    ``particles/omega_z`` (N,) Omega_z [|gammadot|], ``particles/velocity`` (N,2) lab-frame
-    velocity [a |gammadot|], ``particles/omega_over_omega0`` (N,) Omega_z / Omega_0 (NaN when
-    Omega_0 is undefined, e.g. no active torque), ``bonds/normal_force``,
+    ``particles/omega_z`` (N,) Omega_z [|gammadot|], ``particles/velocity`` (N,2) the first
+    two components of ``particles/velocity`` [a |gammadot|], ``particles/omega_over_omega0``
+    (N,) Omega_z / Omega_0 (NaN when Omega_0 is undefined, e.g. no active torque),
+    ``bonds/normal_force``,
     ``bonds/tangential_force`` (M,) force magnitudes, ``box/rotation`` (2,2) the rotation R
     applied to positions/velocities/angles (identity for Lees-Edwards cells),
-    ``simulation/strain``, ``simulation/time``, ``simulation/step``, ``simulation/rate``,
-    ``simulation/omega0``.
+    ``simulation/velocity_gradient`` (2,2) the imposed L in the frame of the positions
+    (R L R^T) [|gammadot|], ``simulation/strain``, ``simulation/time``, ``simulation/step``,
+    ``simulation/rate``, ``simulation/omega0``. Every field with its units: docs/trajectory.md.
 
 R maps a general (Kraynik-Reinelt) cell to the upper-triangular form GSD needs; multiply
 by R^T to get back to lab coordinates.
@@ -48,14 +59,25 @@ def make_frame(sim) -> gsd.hoomd.Frame:
     f.configuration.step = int(st.step)
     f.configuration.dimensions = 2
     f.configuration.box = box
-    centre = st.box.h @ np.array([0.5, 0.5])
+    # HOOMD boxes are centred at the origin: each particle is written at the lattice image of
+    # its position in the centred cell (fractional coordinates in [-1/2, 1/2)) about the
+    # *lab* origin, and its image flags count that shift, so position + image . (a1, a2) is
+    # the simulation's unwrapped position, continuous through every lattice reduction
+    h = st.box.h
+    m = (st.box.fractional(st.pos) >= 0.5).astype(np.int64)
+    xc = st.pos - m @ h.T
+    # the velocity of that image (an image displaced by h m moves at L h m more)
+    L = np.asarray(sim.flow.gradient(sim.rate), dtype=np.float64)
+    vc = np.asarray(st.vel, dtype=np.float64) - m @ (L @ h).T
     pos = np.zeros((n, 3))
-    pos[:, :2] = (st.pos - centre) @ R.T
+    pos[:, :2] = xc @ R.T
+    vel3 = np.zeros((n, 3))
+    vel3[:, :2] = vc @ R.T
     phi = np.asarray(st.angle, dtype=np.float64) + math.atan2(R[1, 0], R[0, 0])
     quat = np.zeros((n, 4))
     quat[:, 0], quat[:, 3] = np.cos(0.5 * phi), np.sin(0.5 * phi)
     img = np.zeros((n, 3), dtype=np.int32)
-    img[:, :2] = st.image
+    img[:, :2] = st.image + m
     f.particles.N = n
     f.particles.position = pos
     f.particles.orientation = quat
@@ -63,6 +85,7 @@ def make_frame(sim) -> gsd.hoomd.Frame:
     f.particles.typeid = np.asarray(st.typeid, dtype=np.uint32)
     f.particles.types = type_names(st.typeid)
     f.particles.image = img
+    f.particles.velocity = vel3
     pi, pj, fn, ft = collect_bonds(sim)
     f.bonds.N = int(pi.shape[0])
     f.bonds.types = ["contact"]
@@ -72,11 +95,12 @@ def make_frame(sim) -> gsd.hoomd.Frame:
     omega = np.asarray(st.omega, dtype=np.float64)
     f.log = {
         "particles/omega_z": omega.copy(),
-        "particles/velocity": np.asarray(st.vel, dtype=np.float64) @ R.T,
+        "particles/velocity": vel3[:, :2].copy(),
         "particles/omega_over_omega0": omega / w0 if w0 != 0.0 else np.full(n, np.nan),
         "bonds/normal_force": fn,
         "bonds/tangential_force": ft,
         "box/rotation": np.ascontiguousarray(R, dtype=np.float64),
+        "simulation/velocity_gradient": np.ascontiguousarray(R @ L @ R.T, dtype=np.float64),
         "simulation/strain": np.array([st.strain], dtype=np.float64),
         "simulation/time": np.array([st.time], dtype=np.float64),
         "simulation/step": np.array([st.step], dtype=np.int64),

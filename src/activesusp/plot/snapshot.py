@@ -32,7 +32,10 @@ def _unpack(obj):
         lx, ly, _, xy = (float(v) for v in obj.configuration.box[:4])
         box = Box.rectangle(lx, ly, xy)
         log = obj.log or {}
-        pos = np.asarray(obj.particles.position, dtype=np.float64)[:, :2] + box.h @ [0.5, 0.5]
+        p = np.asarray(obj.particles.position, dtype=np.float64)[:, :2]
+        # positions about the lab origin (wrapped back into the cell), or, in files written
+        # before the key existed, about the cell centre (trajectory.py)
+        pos = box.wrap(p)[0] if "simulation/velocity_gradient" in log else p + box.h @ [0.5, 0.5]
         n = pos.shape[0]
         omega = np.asarray(log.get("particles/omega_z", np.zeros(n)), dtype=np.float64)
         w0 = float(np.ravel(log.get("simulation/omega0", [math.nan]))[0])
