@@ -8,8 +8,10 @@ Paths compared on the *same* warmed state (a deep copy), the segments interleave
 round so a load burst hits both:
 
   new     the default: the compiled step (activesusp.fastpath) with the block LDL^T
-  before  the generic Python step with qdldl (spd_check_every = 16), the default up to
-          commit 0a2def2 (``Simulation(fast_path=False)`` + ``DirectSolver("qdldl")``)
+  before  the generic Python step with qdldl (spd_check_every = 16) and skin 0.3, the
+          default up to commit 0a2def2 (``Simulation(fast_path=False)`` +
+          ``DirectSolver("qdldl")``); for the contact-only scene the previous default was
+          already the compiled step (unchanged since: benchmarks/scaling/results.md)
 
 Scenes (phi, T~_A, N): the demo's physics (stokes_drag + lubrication + frictional_contact mu = 1
 + active_torque, simple shear, the default step control and contact stiffness), and the
@@ -72,10 +74,14 @@ def build(inter, n, phi, torque):
 
 def before_path(sim):
     """A deep copy of ``sim`` on the previous default: the generic step with qdldl."""
+    from activesusp.neighbors import NeighborList
+
     old = copy.deepcopy(sim)
     old.fast_path = None
     if old.uses_pair_resistance:
         old.solver = DirectSolver("qdldl", spd_check_every=16)
+    old.skin = 0.3  # the previous default skin (rebuilt at the first step)
+    old.neighbors = NeighborList(old.cutoff, old.skin)
     return old
 
 
