@@ -1,5 +1,8 @@
-"""Parameter sweeps: the grid, validation before any work, one directory per point."""
+"""Parameter studies: the grid, validation before any work, one directory per point, resumable
+(skip completed, resume interrupted or killed, retry failed on request, add points), one point
+by index, the manifest after every point, and the collected table."""
 
+import csv
 import json
 from concurrent.futures import ThreadPoolExecutor
 
@@ -8,7 +11,7 @@ import pytest
 from activesusp.cli import main
 from activesusp.scene import demo_scene_text
 from activesusp.scene import Scene, SceneError
-from activesusp.sweep import parse_grid, points, sweep
+from activesusp.sweep import collect, list_points, parse_grid, plan_point, points, sweep
 
 SMALL = ["system.n=30", "system.phi=0.3", "run.strain=0.05", "output.trajectory_every=0.025", "output.snapshot=false"]
 
@@ -40,8 +43,79 @@ def test_sweep_runs_every_point_on_an_executor(tmp_path):
         summary = json.loads((tmp_path / "s" / name / "summary.json").read_text())
         assert summary["status"] == "completed" and "stripes" in summary and "rheology" in summary
     assert json.loads((tmp_path / "s" / "sweep.json").read_text())["points"]["torque=20"]["status"] == "completed"
-    with pytest.raises(SceneError, match="already hold runs"):
-        sweep(_scene(), parse_grid(["interactions.active_torque.torque=0,20"]), tmp_path / "s")
+    # the same command again: every point is skipped, nothing is rewritten
+    mtime = (tmp_path / "s" / "torque=0" / "trajectory.gsd").stat().st_mtime_ns
+    again = sweep(_scene(), parse_grid(["interactions.active_torque.torque=0,20"]), tmp_path / "s")
+    assert {n: s["action"] for n, s in again.items()} == {"torque=0": "skip", "torque=20": "skip"}
+    assert (tmp_path / "s" / "torque=0" / "trajectory.gsd").stat().st_mtime_ns == mtime
+
+
+def test_a_study_grows_resumes_and_retries_failed_points_only_on_request(tmp_path):
+    d = tmp_path / "s"
+    grid2 = parse_grid(["interactions.active_torque.torque=0,20"])
+    first = sweep(_scene(), grid2, d)
+    assert {n: s["action"] for n, s in first.items()} == {"torque=0": "run", "torque=20": "run"}
+    # a larger grid: the new point runs, the others are skipped
+    grid3 = parse_grid(["interactions.active_torque.torque=0,20,-20"])
+    seen = []
+    grown = sweep(_scene(), grid3, d, progress=lambda done, total, name, st: seen.append(
+        (done, total, name, json.loads((d / "sweep.json").read_text())["points"][name]["status"])))
+    assert {n: s["action"] for n, s in grown.items()} == {"torque=0": "skip", "torque=20": "skip", "torque=-20": "run"}
+    assert seen == [(3, 3, "torque=-20", "completed")]  # the manifest holds the point when it is reported
+    # a longer target resumes the completed points from their checkpoints (one more segment)
+    longer = _scene().with_overrides(["run.strain=0.08"])
+    resumed = sweep(longer, grid2, d)
+    assert {n: s["action"] for n, s in resumed.items()} == {"torque=0": "resume", "torque=20": "resume"}
+    summ = json.loads((d / "torque=20" / "summary.json").read_text())
+    assert summ["strain"] == pytest.approx(0.08) and len(summ["segments"]) == 2
+    # a killed point (summary left "running", a checkpoint on disk) is resumed
+    summ["status"] = "running"
+    (d / "torque=0" / "summary.json").write_text(json.dumps(summ))
+    assert plan_point(d / "torque=0", longer)[0] == "resume"
+    # a point that fails is recorded, the others go on; it is rerun only with retry_failed
+    bad = parse_grid(["run.dt_min=1e-8,0.049"])
+    failing = _scene().with_overrides(["run.dt_max=0.05", "run.max_displacement=1e-4"])
+    out = sweep(failing, bad, tmp_path / "f")
+    assert out["dt_min=1e-08"]["status"] == "completed" and out["dt_min=0.049"]["status"] == "failed"
+    assert "dt_min" in out["dt_min=0.049"]["error"]
+    again = sweep(failing, bad, tmp_path / "f")
+    assert again["dt_min=0.049"]["action"] == "skip" and again["dt_min=1e-08"]["action"] == "skip"
+    retried = sweep(failing, bad, tmp_path / "f", retry_failed=True)
+    assert retried["dt_min=0.049"]["action"] == "rerun" and retried["dt_min=1e-08"]["action"] == "skip"
+
+
+def test_one_point_by_index_and_the_list(tmp_path):
+    d = tmp_path / "s"
+    grid = parse_grid(["interactions.active_torque.torque=0,20,40"])
+    assert [r["status"] for r in list_points(_scene(), grid, d)] == ["new", "new", "new"]
+    out = sweep(_scene(), grid, d, index=1)
+    assert list(out) == ["torque=20"] and out["torque=20"]["status"] == "completed"
+    rows = list_points(_scene(), grid, d)
+    assert [(r["index"], r["name"], r["status"], r["next"]) for r in rows] == [
+        (0, "torque=0", "new", "run"), (1, "torque=20", "completed", "skip"), (2, "torque=40", "new", "run")]
+    sweep(_scene(), grid, d, index=0)
+    manifest = json.loads((d / "sweep.json").read_text())
+    assert set(manifest["points"]) == {"torque=0", "torque=20"}  # each invocation merges its point
+    with pytest.raises(SceneError, match="--index 3: the study has points 0 .. 2"):
+        sweep(_scene(), grid, d, index=3)
+
+
+def test_collect_writes_one_row_per_point(tmp_path):
+    d = tmp_path / "s"
+    sweep(_scene(), parse_grid(["interactions.active_torque.torque=0,20", "system.phi=0.3,0.35"]), d, analyze=True)
+    path = collect(d)
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 4
+    cols = rows[0].keys()
+    for c in ("point", "interactions.active_torque.torque", "system.phi", "status", "n", "steps_per_strain",
+              "seconds_per_strain", "eta", "eta_err", "eta_rot", "Z", "Z_err", "stripes_striped", "stripes_width"):
+        assert c in cols, c
+    r = next(r for r in rows if r["point"] == "torque=20_phi=0.35")
+    assert r["status"] == "completed" and float(r["system.phi"]) == 0.35 and float(r["phi"]) == 0.35
+    assert float(r["eta"]) > 0 and float(r["eta_err"]) >= 0
+    with pytest.raises(SceneError, match="no sweep.json"):
+        collect(tmp_path)
 
 
 def test_cli_sweep(tmp_path, capsys):
@@ -50,3 +124,22 @@ def test_cli_sweep(tmp_path, capsys):
     assert main(["sweep", str(scene), "-o", str(tmp_path / "s"), "--grid", "interactions.active_torque.torque=5,10"]) == 0
     assert "torque=10" in capsys.readouterr().out
     assert main(["sweep", str(scene), "-o", str(tmp_path / "t"), "--grid", "system.n"]) == 2
+
+
+def test_cli_list_index_collect(tmp_path, capsys):
+    scene = tmp_path / "scene.toml"
+    scene.write_text(_scene().to_toml())
+    base = ["sweep", str(scene), "-o", str(tmp_path / "s"), "--grid", "interactions.active_torque.torque=5,10"]
+    assert main(base + ["--list"]) == 0
+    out = capsys.readouterr().out
+    assert "   0  torque=5" in out and "   1  torque=10" in out and "new" in out
+    assert main(base + ["--index", "1"]) == 0
+    cap = capsys.readouterr()
+    assert "torque=10" in cap.out and "(ran)" in cap.out and "[1/1] torque=10: completed" in cap.err
+    assert main(base) == 0
+    out = capsys.readouterr().out
+    assert "torque=10" in out and "(skipped)" in out and "(ran)" in out
+    assert main(base + ["--index", "2"]) == 2
+    assert main(["collect", str(tmp_path / "s")]) == 0
+    assert (tmp_path / "s" / "table.csv").is_file()
+    assert main(["collect", str(tmp_path)]) == 2
