@@ -370,6 +370,11 @@ def add_subcommand(subparsers) -> None:
                    help="run point I only (0-based, see --list): one point per cluster array task")
     p.add_argument("--list", action="store_true", help="print the points, their index and status, and exit")
     p.add_argument("--quiet", action="store_true", help="no progress line per point")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the points on a dask.distributed cluster (tcp://host:8786), or 'local' for a "
+                        "LocalCluster of --workers processes (pip install 'activesusp[dask]')")
+    p.add_argument("--scheduler-timeout", type=float, default=30.0, metavar="S",
+                   help="seconds to wait for the dask scheduler (default 30)")
     p.set_defaults(func=cmd_sweep)
     c = subparsers.add_parser("collect", help="one table (CSV) of a study: parameters, status, rheology, stripes, Z")
     c.add_argument("directory", help="the study directory (holds sweep.json)")
@@ -392,8 +397,9 @@ def cmd_sweep(args) -> int:
             if not args.quiet:
                 print(f"[{done}/{total}] {name}: {status}", file=sys.stderr, flush=True)
 
-        status = sweep(scene, grid, args.output, workers=args.workers, overwrite=args.overwrite, analyze=args.analyze,
-                       retry_failed=args.retry_failed, index=args.index, progress=progress)
+        with _dask_executor(args.scheduler, args.workers, args.scheduler_timeout) as ex:
+            status = sweep(scene, grid, args.output, executor=ex, workers=args.workers, overwrite=args.overwrite,
+                           analyze=args.analyze, retry_failed=args.retry_failed, index=args.index, progress=progress)
     except SceneError as e:
         print(f"activesusp: error: {e}", file=sys.stderr)
         return 2
@@ -408,6 +414,30 @@ def cmd_sweep(args) -> int:
         print(f"activesusp: error: {len(failed)} of {len(status)} sweep points did not complete; "
               f"see {Path(args.output) / 'sweep.json'}", file=sys.stderr)
     return 3 if failed else 0
+
+
+@contextlib.contextmanager
+def _dask_executor(address, workers, timeout=30.0):
+    """The executor of a dask.distributed client at ``address`` ('local': a LocalCluster of
+    ``workers`` single-threaded processes), or None without an address."""
+    if address is None:
+        yield None
+        return
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise SceneError("--scheduler needs dask.distributed: pip install 'activesusp[dask]'") from None
+    with contextlib.ExitStack() as stack:
+        if address == "local":
+            cluster = stack.enter_context(LocalCluster(n_workers=max(1, workers), threads_per_worker=1,
+                                                       processes=True, dashboard_address=None))
+            client = stack.enter_context(Client(cluster))
+        else:
+            try:
+                client = stack.enter_context(Client(address, timeout=timeout))
+            except (OSError, TimeoutError) as e:
+                raise SceneError(f"--scheduler {address}: cannot reach the dask scheduler ({e})") from None
+        yield client.get_executor()
 
 
 def cmd_collect(args) -> int:

@@ -143,3 +143,29 @@ def test_cli_list_index_collect(tmp_path, capsys):
     assert main(["collect", str(tmp_path / "s")]) == 0
     assert (tmp_path / "s" / "table.csv").is_file()
     assert main(["collect", str(tmp_path)]) == 2
+
+
+def test_a_study_on_a_dask_local_cluster(tmp_path, capsys):
+    """The points run on a dask.distributed LocalCluster of 2 worker processes (the CLI's
+    --scheduler local); the manifest and resuming work as with a process pool."""
+    pytest.importorskip("distributed")
+    scene = tmp_path / "scene.toml"
+    scene.write_text(_scene().to_toml())
+    base = ["sweep", str(scene), "-o", str(tmp_path / "s"), "--grid", "interactions.active_torque.torque=0,20",
+            "--scheduler", "local", "--workers", "2", "--quiet"]
+    assert main(base) == 0
+    out = capsys.readouterr().out
+    assert out.count("(ran)") == 2
+    manifest = json.loads((tmp_path / "s" / "sweep.json").read_text())
+    assert {n: p["status"] for n, p in manifest["points"].items()} == {"torque=0": "completed", "torque=20": "completed"}
+    assert main(base) == 0
+    assert capsys.readouterr().out.count("(skipped)") == 2
+
+
+def test_scheduler_without_a_reachable_cluster_is_a_clear_error(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    scene = tmp_path / "scene.toml"
+    scene.write_text(_scene().to_toml())
+    code = main(["sweep", str(scene), "-o", str(tmp_path / "s"), "--grid", "interactions.active_torque.torque=0",
+                 "--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout", "2"])
+    assert code == 2 and "cannot reach the dask scheduler" in capsys.readouterr().err
