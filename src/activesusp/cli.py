@@ -102,7 +102,7 @@ def cmd_plugins(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from ._version import __version__
 
     p = argparse.ArgumentParser(prog="activesusp", description=__doc__.splitlines()[0])
     p.add_argument("--version", action="version", version=f"activesusp {__version__}")

@@ -25,7 +25,7 @@ import sys
 import traceback
 from pathlib import Path
 
-from . import __version__
+from ._version import __version__
 from .observe.common import json_safe
 from .errors import RunDirectoryBusy, RunFailed, SceneError, SimulationError  # noqa: F401 (re-exported)
 from .scene import Scene, load_final_state  # noqa: F401 (re-exported)
@@ -61,25 +61,64 @@ def prepare_directory(directory, overwrite: bool) -> Path:
     return d
 
 
-def _observers(scene: Scene, d: Path, append: bool, sim, on_checkpoint=None):
+def run_directory_observers(sim, directory, log_every: float = 0.05, trajectory_every: float = 0.25,
+                            checkpoint_every: float = 1.0, stress: bool = True, snapshot: bool = True,
+                            append: bool = False, on_checkpoint=None) -> list:
+    """The observers that write a run directory as ``activesusp run`` does, for a simulation
+    composed in Python: ``rheology.csv`` every ``log_every`` (with the stress and the power
+    balance when ``stress``), ``trajectory.gsd`` every ``trajectory_every``, ``checkpoint.npz``
+    every ``checkpoint_every`` and at the end, ``snapshot.png`` at the end; an interval of 0
+    writes no such file (the checkpoint is always written). ``append``: continue the files of
+    an earlier segment. Give them to ``Simulation(..., observers=...)`` (or extend
+    ``sim.observers``); the directory is then what ``activesusp analyze`` reads.
+
+    Example
+    -------
+    >>> sim.observers += run_directory_observers(sim, "runs/ablation")  # doctest: +SKIP
+    >>> sim.run(strain=20)  # doctest: +SKIP
+    """
     from .observe import Checkpointer, GSDTrajectory, RheologyTable, SnapshotAtEnd
 
-    out = scene.output
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
     obs = []
-    if out.log_every > 0:
-        table = RheologyTable(d / "rheology.csv", out.log_every, mode="a" if append else "w")
-        if out.stress:
-            table.add_source(lambda: _stress_row(sim))
+    if log_every > 0:
+        table = RheologyTable(d / "rheology.csv", log_every, mode="a" if append else "w")
+        if stress:
+            table.add_source(lambda: stress_row(sim))
         obs.append(table)
-    if out.trajectory_every > 0:
-        obs.append(GSDTrajectory(d / "trajectory.gsd", out.trajectory_every, mode="a" if append else "w"))
-    obs.append(Checkpointer(d / "checkpoint.npz", out.checkpoint_every, after_write=on_checkpoint))
-    if out.snapshot:
+    if trajectory_every > 0:
+        obs.append(GSDTrajectory(d / "trajectory.gsd", trajectory_every, mode="a" if append else "w"))
+    obs.append(Checkpointer(d / "checkpoint.npz", checkpoint_every, after_write=on_checkpoint))
+    if snapshot:
         obs.append(SnapshotAtEnd(d / "snapshot.png"))
     return obs
 
 
-def _stress_row(sim):
+def write_run_metadata(sim, directory, seed: int = 0, status: str | None = None) -> None:
+    """The run directory's ``scene.toml`` (:meth:`Scene.of_simulation`) and ``summary.json``
+    (what ``activesusp run`` writes: status, version, commit, machine, N, phi, the scene's
+    parameters, cost) for a simulation composed in Python; call it after ``sim.run`` (status:
+    the simulation's). Atomic writes. With :func:`run_directory_observers` the directory is
+    what ``activesusp analyze`` (and ``plot``) read."""
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    scene = Scene.of_simulation(sim, seed=seed)
+    write_atomic(d / "scene.toml", scene.to_toml())
+    out = summary_dict(sim, scene, status or getattr(sim, "status", None) or "completed")
+    write_atomic(d / "summary.json", json.dumps(json_safe(out), indent=2))
+
+
+def _observers(scene: Scene, d: Path, append: bool, sim, on_checkpoint=None):
+    out = scene.output
+    return run_directory_observers(sim, d, out.log_every, out.trajectory_every, out.checkpoint_every,
+                                   stress=out.stress, snapshot=out.snapshot, append=append,
+                                   on_checkpoint=on_checkpoint)
+
+
+def stress_row(sim) -> dict:
+    """The stress measures and the power balance of the simulation's current state: the
+    columns ``rheology.csv`` gets beyond the clock when ``output.stress`` is on."""
     from .energy import KEYS, power_balance
     from .stress import measures, stress_contributions
 
@@ -89,6 +128,9 @@ def _stress_row(sim):
     pb = power_balance(sim, ctx, delta, sig)
     row.update({f"power.{k}": pb[k] for k in KEYS})
     return row
+
+
+_stress_row = stress_row  # the name it had
 
 
 def git_commit() -> str | None:

@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import attrs
+import numpy as np
 import tomli_w
 
 from ._validators import non_negative as _nonneg
@@ -200,6 +201,28 @@ class Scene:
             "run": unstructure(self.run),
             "output": unstructure(self.output),
         }
+
+    @classmethod
+    def of_simulation(cls, sim, seed: int = 0, strain: float | None = None) -> "Scene":
+        """The scene of a simulation composed in Python: its flow and interactions (their
+        specs, every parameter), the integrator, and ``system`` = its N, the area fraction
+        and ``seed`` (descriptive: the particles themselves are the run's checkpoint). What
+        ``activesusp analyze`` and ``resume`` read from a run directory's scene.toml."""
+        st = sim.state
+        radii = sorted({float(r) for r in st.radius})
+        data = {
+            "system": {"n": int(st.n), "phi": float(f"{st.area_fraction:.12g}"), "radii": radii, "seed": int(seed)},
+            "flow": {"kind": sim.flow.name, **unstructure(sim.flow.spec)},
+            "interactions": {i.name: unstructure(i.spec) for i in sim.interactions},
+            "run": {k: v for k, v in {"strain": strain if strain is not None else float(st.strain) or None,
+                                      "integrator": sim.integrator.integrator, "dt": sim.integrator.dt,
+                                      "max_displacement": sim.integrator.max_displacement,
+                                      "skin": sim.skin}.items() if v is not None},
+        }
+        if len(radii) > 1:
+            counts = [int(np.sum(st.radius == r)) for r in radii]
+            data["system"]["fractions"] = [c / st.n for c in counts]
+        return cls.from_dict(data)
 
     def to_toml(self) -> str:
         return tomli_w.dumps(self.to_dict())

@@ -218,8 +218,9 @@ def test_sweep_reports_any_exception_of_a_point_and_goes_on(sweep_scene, tmp_pat
     assert "sweep point torque=0 failed: RuntimeError: boom: a plugin failed" in err
     points = json.loads((s / "sweep.json").read_text())["points"]
     assert points["torque=5"]["status"] == "completed"
-    assert points["torque=0"] == {"status": "failed", "error": "RuntimeError: boom: a plugin failed",
-                                  "point": {"interactions.active_torque.torque": 0}}
+    entry = {k: points["torque=0"][k] for k in ("status", "error", "point", "action")}
+    assert entry == {"status": "failed", "error": "RuntimeError: boom: a plugin failed",
+                     "point": {"interactions.active_torque.torque": 0}, "action": "run"}
 
 
 def test_keyboard_interrupt_still_stops_the_sweep(sweep_scene, tmp_path, monkeypatch):
