@@ -303,8 +303,8 @@ def collect(directory, out=None) -> Path:
     manifest, with its parameters (the grid keys as columns), status and cost, and, for the
     points analyzed (``--analyze``, or ``activesusp analyze`` on the point), the steady-state
     rheology (mean and error of every measure), the stripe measures with errors, Z and its
-    error. ``pandas.read_csv(path)`` reads it in one line; ``activesusp plot width|phase`` read
-    the same run directories."""
+    error; ``torque`` is T~_A where it is one number. ``pandas.read_csv(path)`` reads it in one
+    line; ``activesusp plot width|phase TABLE.csv`` plot from it."""
     from .runner import _read_summary
 
     d = Path(directory)
@@ -326,6 +326,8 @@ def collect(directory, out=None) -> Path:
                 keys.append(k)
         for k in RUN_COLUMNS:
             row[k] = summ.get(k, entry.get(k) if k == "status" else None)
+        torque = ((summ.get("scene") or {}).get("interactions") or {}).get("active_torque", {}).get("torque")
+        row["torque"] = torque if isinstance(torque, (int, float)) and not isinstance(torque, bool) else None
         for m, v in (summ.get("rheology") or {}).items():
             if isinstance(v, dict) and "mean" in v:
                 row[m], row[f"{m}_err"] = v.get("mean"), v.get("err")
@@ -340,7 +342,7 @@ def collect(directory, out=None) -> Path:
                 row[k] = summ[k]
         row["error"] = (entry.get("error") or "").splitlines()[0] if entry.get("error") else ""
         rows.append(row)
-    columns = ["point"] + keys + list(RUN_COLUMNS)
+    columns = ["point"] + keys + list(RUN_COLUMNS) + ["torque"]
     for r in rows:
         columns += [k for k in r if k not in columns]
     target = Path(out) if out is not None else d / "table.csv"

@@ -93,3 +93,35 @@ def test_plot_width_and_phase_over_a_sweep_directory(tmp_path, capsys):
     for k in ("width", "phase"):
         assert (tmp_path / f"{k}.png").stat().st_size > 1000
     assert _main(["plot", "width", str(tmp_path / "a")]) == 2  # no analyzed runs below a run directory
+
+
+def test_plot_width_and_phase_from_a_study_table(tmp_path):
+    """`activesusp plot width|phase STUDY/table.csv` reads the collected table (activesusp
+    collect) and gives the same rows as the run directories."""
+    import json as _json
+
+    from activesusp.analysis.commands import collect_runs
+    from activesusp.sweep import collect
+
+    points = {}
+    for name, phi, torque, striped, width in [("a", 0.4, 10.0, True, 8.0), ("b", 0.5, 20.0, True, 14.0),
+                                              ("c", 0.5, 40.0, True, 25.0), ("d", 0.6, -20.0, False, None)]:
+        d = tmp_path / name
+        d.mkdir()
+        (d / "scene.toml").write_text(f"[interactions.active_torque]\ntorque = {torque}\n")
+        st = {"striped": striped, "width": width, "width_err": 0.5 if width else None, "phi_in": 0.75 if width else None}
+        (d / "summary.json").write_text(_json.dumps({"status": "completed", "phi": phi, "stripes": st, "scene": {
+            "interactions": {"active_torque": {"torque": torque}}}}))
+        points[name] = {"status": "completed", "point": {"system.phi": phi}}
+    (tmp_path / "sweep.json").write_text(_json.dumps({"points": points}))
+    table = collect(tmp_path)
+    from_dirs = collect_runs(tmp_path)
+    from_table = collect_runs(table)
+    assert [(r["run"], r["phi"], r["torque"], r["striped"], r["width"]) for r in from_table] == [
+        (r["run"], r["phi"], r["torque"], r["striped"], r["width"]) for r in from_dirs]
+    assert _main(["plot", "width", str(table)]) == 0
+    assert _main(["plot", "phase", str(table)]) == 0
+    assert (tmp_path / "phase.png").stat().st_size > 1000
+    bad = tmp_path / "other.csv"
+    bad.write_text("x,y\n1,2\n")
+    assert _main(["plot", "width", str(bad)]) == 2

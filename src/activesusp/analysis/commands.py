@@ -233,6 +233,8 @@ def collect_runs(directory, warn=None) -> list[dict]:
     from .rheology import SummaryError, read_summary
 
     warn = warn or (lambda msg: warnings.warn(msg, stacklevel=3))
+    if Path(directory).is_file():
+        return _rows_of_table(Path(directory))
     rows = []
     for s in sorted(Path(directory).glob("*/summary.json")):
         try:
@@ -255,6 +257,34 @@ def collect_runs(directory, warn=None) -> list[dict]:
         rows.append({"run": s.parent.name, "phi": float(summ.get("phi", math.nan)), "torque": float(torque),
                      "striped": bool(st.get("striped")), "width": st.get("width"), "width_err": st.get("width_err"),
                      "phi_in": st.get("phi_in")})
+    return rows
+
+
+def _rows_of_table(path: Path) -> list[dict]:
+    """The rows of a study's table (``activesusp collect``) that :func:`collect_runs` gives:
+    analyzed points with a single T~_A."""
+    import csv
+
+    def num(v):
+        try:
+            return float(v)
+        except (TypeError, ValueError):
+            return None
+
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        need = {"point", "phi", "torque", "stripes_striped", "stripes_width"}
+        if not need <= set(reader.fieldnames or ()):
+            raise ValueError(f"{path}: not a study table (activesusp collect); it lacks the columns "
+                             f"{sorted(need - set(reader.fieldnames or ()))}")
+        rows = []
+        for r in reader:
+            if num(r["torque"]) is None or r["stripes_striped"] == "":
+                continue
+            rows.append({"run": r["point"], "phi": num(r["phi"]), "torque": num(r["torque"]),
+                         "striped": r["stripes_striped"].strip().lower() in ("true", "1"),
+                         "width": num(r["stripes_width"]), "width_err": num(r.get("stripes_width_err")),
+                         "phi_in": num(r.get("stripes_phi_in"))})
     return rows
 
 
@@ -286,7 +316,8 @@ def cmd_plot(args) -> int:
     if args.kind == "movie" and args.fps < 1:
         return _err(f"--fps {args.fps}: frames per second must be a positive integer, e.g. --fps 8")
     d = Path(args.directory)
-    bad = _check_directory(d, "run directory" if args.kind not in ("width", "phase") else "directory")
+    table = args.kind in ("width", "phase") and d.is_file() and d.suffix == ".csv"  # a study's table
+    bad = None if table else _check_directory(d, "run directory" if args.kind not in ("width", "phase") else "directory")
     if bad:
         return _err(bad)
     try:
@@ -303,9 +334,9 @@ def _plot(args, d: Path) -> Path:
 
     from .frames import open_trajectory
 
-    if args.kind in ("width", "phase"):  # over a directory of runs (a sweep)
+    if args.kind in ("width", "phase"):  # over a directory of runs (a sweep), or its collected table
         fig = _sweep_figure(args.kind, d)
-        out = d / f"{args.kind}.png"
+        out = (d.parent if d.is_file() else d) / f"{args.kind}.png"
         _save(fig, out)
         return out
     traj_path = d / "trajectory.gsd"
@@ -397,7 +428,7 @@ def add_subcommands(subparsers) -> None:
 
     p = subparsers.add_parser("plot", help="figures of a run directory (PNG/GIF written into it)")
     p.add_argument("kind", choices=PLOT_KINDS)
-    p.add_argument("directory")
+    p.add_argument("directory", help="a run directory; for width and phase a study directory or its table.csv")
     p.add_argument("--start", type=float, default=None, help="steady window start (strain)")
     p.add_argument("--fps", type=int, default=8, help="movie frames per second (a positive integer)")
     p.set_defaults(func=cmd_plot)
