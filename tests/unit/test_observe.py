@@ -463,3 +463,41 @@ def test_gsd_lab_positions_are_continuous_through_kraynik_reinelt_remaps(tmp_pat
         t = float(f.log["simulation/time"][0])
         expected = lab[0] * np.exp([t, -t])
         np.testing.assert_allclose(x, expected, rtol=0, atol=2e-4 * np.exp(t) * 30)
+
+
+def test_freud_msd_of_the_gsd_equals_the_simulations_own_unwrapped_displacements(tmp_path):
+    """freud (the community's MSD) unwraps the GSD's positions with its image flags and box;
+    its MSD equals the one of the simulation's own unwrapped positions (quiescent flow, a fixed
+    box; co-rotating rotors orbit each other through the lubrication films)."""
+    freud = pytest.importorskip("freud")
+    from activesusp import FrictionalContact, Lubrication, Simulation, StokesDrag
+
+    st = State.random(n=60, phi=0.5, seed=6)
+    path = tmp_path / "traj.gsd"
+    own = {}
+
+    class Record:
+        def start(self, sim):
+            own[sim.state.step] = sim.state.unwrapped().copy()
+
+        def observe(self, sim):
+            own[sim.state.step] = sim.state.unwrapped().copy()
+
+        def finish(self, sim, status):
+            pass
+
+    sim = Simulation(st, Quiescent(), [StokesDrag(), Lubrication(), FrictionalContact(), ActiveTorque(torque_abs=20.0)],
+                     observers=[GSDTrajectory(path, every=0.1), Record()])
+    sim.run(time=1.0)
+    with gsd.hoomd.open(path, "r") as traj:
+        frames = list(traj)
+    assert len(frames) == 11
+    pos = np.stack([f.particles.position for f in frames]).astype(np.float64)
+    img = np.stack([f.particles.image for f in frames])
+    box = freud.box.Box.from_box(frames[0].configuration.box, dimensions=2)
+    msd_freud = freud.msd.MSD(box, mode="direct").compute(pos, img).msd
+    mine = np.stack([own[int(f.configuration.step)] for f in frames])
+    # freud's "direct" mode: the mean squared displacement from the first frame
+    msd_own = np.array([np.mean(np.sum((m - mine[0]) ** 2, axis=1)) for m in mine])
+    assert msd_own[-1] > 0.5  # the particles moved (by more than the float32 resolution, by far)
+    np.testing.assert_allclose(msd_freud, msd_own, rtol=1e-4, atol=1e-6)
