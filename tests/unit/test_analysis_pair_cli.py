@@ -73,19 +73,35 @@ def test_cli_bad_directory(tmp_path, capsys):
     assert "no such run directory" in capsys.readouterr().err
 
 
-def test_plot_width_and_phase_over_a_sweep_directory(tmp_path, capsys):
-    """`activesusp plot width|phase DIR` reads every analyzed run below DIR."""
+#: analyzed runs of a fake study: (name, phi, T~_A, striped, width)
+FAKE_RUNS = [("a", 0.4, 10.0, True, 8.0), ("b", 0.5, 20.0, True, 14.0), ("c", 0.5, 40.0, True, 25.0),
+             ("d", 0.6, -20.0, False, None)]
+
+
+def _fake_runs(root, scene_in_summary=False):
+    """Run directories with a scene.toml and an analyzed summary.json (FAKE_RUNS); returns
+    the study manifest's points."""
     import json as _json
 
-    from activesusp.analysis.commands import collect_runs
-
-    for name, phi, torque, striped, width in [("a", 0.4, 10.0, True, 8.0), ("b", 0.5, 20.0, True, 14.0),
-                                              ("c", 0.5, 40.0, True, 25.0), ("d", 0.6, -20.0, False, None)]:
-        d = tmp_path / name
+    points = {}
+    for name, phi, torque, striped, width in FAKE_RUNS:
+        d = root / name
         d.mkdir()
         (d / "scene.toml").write_text(f"[interactions.active_torque]\ntorque = {torque}\n")
         st = {"striped": striped, "width": width, "width_err": 0.5 if width else None, "phi_in": 0.75 if width else None}
-        (d / "summary.json").write_text(_json.dumps({"phi": phi, "stripes": st}))
+        summ = {"phi": phi, "stripes": st}
+        if scene_in_summary:
+            summ.update(status="completed", scene={"interactions": {"active_torque": {"torque": torque}}})
+        (d / "summary.json").write_text(_json.dumps(summ))
+        points[name] = {"status": "completed", "point": {"system.phi": phi}}
+    return points
+
+
+def test_plot_width_and_phase_over_a_sweep_directory(tmp_path, capsys):
+    """`activesusp plot width|phase DIR` reads every analyzed run below DIR."""
+    from activesusp.analysis.commands import collect_runs
+
+    _fake_runs(tmp_path)
     rows = collect_runs(tmp_path)
     assert [r["run"] for r in rows] == ["a", "b", "c", "d"] and rows[3]["striped"] is False
     assert _main(["plot", "width", str(tmp_path)]) == 0
@@ -103,16 +119,7 @@ def test_plot_width_and_phase_from_a_study_table(tmp_path):
     from activesusp.analysis.commands import collect_runs
     from activesusp.sweep import collect
 
-    points = {}
-    for name, phi, torque, striped, width in [("a", 0.4, 10.0, True, 8.0), ("b", 0.5, 20.0, True, 14.0),
-                                              ("c", 0.5, 40.0, True, 25.0), ("d", 0.6, -20.0, False, None)]:
-        d = tmp_path / name
-        d.mkdir()
-        (d / "scene.toml").write_text(f"[interactions.active_torque]\ntorque = {torque}\n")
-        st = {"striped": striped, "width": width, "width_err": 0.5 if width else None, "phi_in": 0.75 if width else None}
-        (d / "summary.json").write_text(_json.dumps({"status": "completed", "phi": phi, "stripes": st, "scene": {
-            "interactions": {"active_torque": {"torque": torque}}}}))
-        points[name] = {"status": "completed", "point": {"system.phi": phi}}
+    points = _fake_runs(tmp_path, scene_in_summary=True)
     (tmp_path / "sweep.json").write_text(_json.dumps({"points": points}))
     table = collect(tmp_path)
     from_dirs = collect_runs(tmp_path)

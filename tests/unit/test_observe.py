@@ -398,30 +398,37 @@ def test_observers_with_a_real_simulation_and_restart(tmp_path):
     np.testing.assert_allclose(data["active_torque.torque_z"], 20.0)
 
 
+def _drag_only_frames(tmp_path, flow, torque, seed, every, strain):
+    """The GSD frames of a drag + torque scene (no relative motion: the particles follow the
+    flow exactly) and, per frame, (its box as h, the unwrapped positions in its frame)."""
+    from activesusp import Simulation, StokesDrag
+
+    path = tmp_path / "traj.gsd"
+    sim = Simulation(State.random(n=60, phi=0.3, seed=seed), flow, [StokesDrag(), torque],
+                     observers=[GSDTrajectory(path, every=every)])
+    sim.run(strain=strain)
+    with gsd.hoomd.open(path, "r") as traj:
+        frames = list(traj)
+    out = []
+    for f in frames:
+        lx, ly, _, xy = (float(v) for v in f.configuration.box[:4])
+        hg = np.array([[lx, xy * ly], [0.0, ly]])
+        u = f.particles.position[:, :2].astype(np.float64) + f.particles.image[:, :2].astype(np.float64) @ hg.T
+        out.append((hg, u))
+    return sim, frames, out
+
+
 def test_gsd_unwrapped_positions_are_continuous_through_lattice_reductions(tmp_path):
     """Drag and torque only: no particle moves relative to the flow, so every unwrapped GSD
     position (position + image . (a1, a2) of its frame's box) must follow the affine motion
     x(t) = x(0) + gamma(t) (y(0), 0) exactly (to float32), through the Lees-Edwards lattice
     reductions at strain 0.5, 1.5 and 2.5. The convention before (positions about the cell
     centre) jumped by Lx/2 at every reduction."""
-    from activesusp import Simulation, StokesDrag
-
-    st = State.random(n=60, phi=0.3, seed=4)
-    path = tmp_path / "traj.gsd"
-    sim = Simulation(st, SimpleShear(rate=1.0), [StokesDrag(), ActiveTorque(torque=20.0)],
-                     observers=[GSDTrajectory(path, every=0.25)])
-    sim.run(strain=3.0)
-    with gsd.hoomd.open(path, "r") as traj:
-        frames = list(traj)
+    sim, frames, boxes = _drag_only_frames(tmp_path, SimpleShear(rate=1.0), ActiveTorque(torque=20.0), 4, 0.25, 3.0)
     assert len(frames) == 13
-    xys = []
-    unwrapped = []
-    for f in frames:
-        lx, ly, _, xy = (float(v) for v in f.configuration.box[:4])
-        a1, a2 = np.array([lx, 0.0]), np.array([xy * ly, ly])
-        img = f.particles.image[:, :2].astype(np.float64)
-        unwrapped.append(f.particles.position[:, :2].astype(np.float64) + img[:, :1] * a1 + img[:, 1:] * a2)
-        xys.append(xy)
+    xys = [hg[0, 1] / hg[1, 1] for hg, _ in boxes]
+    unwrapped = [u for _, u in boxes]
+    lx = boxes[0][0][0, 0]
     assert sum(b < a for a, b in zip(xys, xys[1:])) == 3  # three lattice reductions (the tilt drops)
     u0 = unwrapped[0]
     for f, u in zip(frames, unwrapped):
@@ -440,24 +447,12 @@ def test_gsd_lab_positions_are_continuous_through_kraynik_reinelt_remaps(tmp_pat
     """Planar extension, drag and torque only: R^T (position + image . (a1, a2)) of every frame
     (its own box and rotation) follows the affine motion X(t) = exp(L t) X(0) exactly (to
     float32) through the Kraynik-Reinelt remaps, although the written box and R jump there."""
-    from activesusp import PlanarExtension, Simulation, StokesDrag
+    from activesusp import PlanarExtension
 
-    st = State.random(n=60, phi=0.3, seed=5)
-    path = tmp_path / "traj.gsd"
-    sim = Simulation(st, PlanarExtension(rate=1.0), [StokesDrag(), ActiveTorque(torque_abs=5.0)],
-                     observers=[GSDTrajectory(path, every=0.2)])
-    sim.run(strain=2.4)
-    with gsd.hoomd.open(path, "r") as traj:
-        frames = list(traj)
-    lab, rots, lxs = [], [], []
-    for f in frames:
-        lx, ly, _, xy = (float(v) for v in f.configuration.box[:4])
-        lxs.append(lx)
-        hg = np.array([[lx, xy * ly], [0.0, ly]])
-        R = np.asarray(f.log["box/rotation"], dtype=np.float64)
-        u = f.particles.position[:, :2].astype(np.float64) + f.particles.image[:, :2].astype(np.float64) @ hg.T
-        lab.append(u @ R)  # R^T u
-        rots.append(R)
+    sim, frames, boxes = _drag_only_frames(tmp_path, PlanarExtension(rate=1.0), ActiveTorque(torque_abs=5.0), 5,
+                                           0.2, 2.4)
+    lxs = [hg[0, 0] for hg, _ in boxes]
+    lab = [u @ np.asarray(f.log["box/rotation"], dtype=np.float64) for f, (_, u) in zip(frames, boxes)]  # R^T u
     assert sum(b < a - 1e-6 for a, b in zip(lxs, lxs[1:])) >= 2  # the cell was remapped twice on the way
     for f, x in zip(frames, lab):
         t = float(f.log["simulation/time"][0])
