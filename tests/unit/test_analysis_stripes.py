@@ -186,3 +186,24 @@ def test_over_seeds_is_the_mean_and_its_standard_error():
     m, e, n = over_seeds([1.0, 3.0, float("nan")])
     assert (m, n) == (2.0, 2) and e == pytest.approx(np.std([1.0, 3.0], ddof=1) / np.sqrt(2))
     assert np.isnan(over_seeds([4.0])[1]) and over_seeds([])[2] == 0
+
+
+@pytest.mark.parametrize("k, rows, wide", [(2, 8, True), (4, 2, False)])
+def test_the_mean_level_width_moves_with_the_filling_fraction(k, rows, wide):
+    """Two definitions of the band width on known bands: the half level gives the extent; the
+    mean level crosses inside bands wider than half the period (narrower width) and outside
+    narrower ones (wider width), as the module docstring derives; the count of both agrees
+    with the dominant mode of S(k_y)."""
+    st = hex_bands(k, rows, jitter=0.05)
+    s = Stripes().compute(st)
+    extent = (rows - 1) * np.sqrt(3) + 2.0
+    period = 40.0 / k
+    assert (extent > period / 2) == wide
+    assert s.striped and s.count_matches_mode and s.n_stripes_mean == k
+    assert abs(s.width - extent) < 2.0
+    if wide:
+        assert s.width_mean < s.width
+    else:
+        assert s.width_mean > s.width
+    summ = s.summary()
+    assert summ["width_mean"] == s.width_mean and summ["count_mean"] == k and summ["count_matches_mode"]

@@ -42,6 +42,15 @@ wrap the cell along a1 = (Lx, 0) but not along a2 (tilted minimum image) are cou
 ``gap`` (mean gap between consecutive bands), ``phi_in`` = area of disks in the bands /
 area of the bands (the exact phi(y) averaged over the runs).
 
+A second definition is reported beside it: the runs above the *mean* of the smoothed profile
+(``count_mean``, ``width_mean``), as one would read "bands are where the density is above
+average". The two differ by how far the smoothed edge's crossing moves with the level: for a
+sharp band of width L_s in period P the half level crosses at the edge, the mean level
+phi_gap + (phi_in - phi_gap) L_s / P crosses inside the band when L_s > P/2 and outside when
+L_s < P/2. ``mode`` is the dominant index m* of S(k_y) (bands of period Ly/m*), and
+``count_matches_mode`` says whether the half-level count equals it (a count that does not is a
+defect of the measure, not a result).
+
 In a small box the band period is quantized: N_s bands fit only with period Ly / N_s, so
 widths and gaps are only meaningful up to that quantization (use Ly >> period).
 """
@@ -176,6 +185,7 @@ class Stripes:
     ``s_y``, ``s_x``, ``mode`` (m*), ``k_star``, ``contrast``, ``striped``; ``bands`` list of
     (y_start, width) in units of a; ``n_stripes``, ``width``, ``width_std``, ``gap``,
     ``phi_in`` (no bands and NaN geometry when not striped; ``runs`` keeps the raw runs);
+    ``n_stripes_mean``, ``width_mean`` (runs above the mean level), ``count_matches_mode``;
     ``in_band`` (N,) bool (centre inside a band); ``n_clusters``.
 
     Example
@@ -230,6 +240,15 @@ class Stripes:
         for s, L in runs:
             inside[(s + np.arange(L)) % nb] = True
         self.phi_in = float(self.profile[inside].mean()) if inside.any() else math.nan
+        # the second definition: runs of the smoothed profile above its mean (issue 16: the
+        # width depends on the level; both are reported, docs/analysis.md)
+        mean_runs = [(s, L) for s, L in _runs(self.smoothed > mean) if L * dy >= self.min_width] if self.striped else []
+        wm = np.array([L * dy for _, L in mean_runs])
+        self.n_stripes_mean = len(mean_runs)
+        self.width_mean = float(wm.mean()) if wm.size else math.nan
+        #: whether the band count agrees with the dominant mode of S(k_y) (a count that does
+        #: not is a defect of the measure, not a result)
+        self.count_matches_mode = bool(self.striped and self.n_stripes == self.mode)
         self.in_band = inside[np.minimum((f.y / dy).astype(np.int64), nb - 1)]
         self._edge_distance = self._distance_to_edges(f.y, runs, dy, ly)
         labels, wraps = wrapping_clusters(f, self.cluster_gap)
@@ -271,10 +290,12 @@ class Stripes:
         return {"striped": self.striped, "count": self.n_stripes, "width": self.width,
                 "width_std": self.width_std, "gap": self.gap, "phi_in": self.phi_in,
                 "s_y": self.s_y, "s_x": self.s_x, "mode": self.mode, "contrast": self.contrast,
-                "n_clusters": self.n_clusters}
+                "n_clusters": self.n_clusters, "count_mean": self.n_stripes_mean, "width_mean": self.width_mean,
+                "count_matches_mode": self.count_matches_mode}
 
 
-SERIES_KEYS = ("strain", "striped", "count", "width", "gap", "phi_in", "s_y", "s_x", "contrast", "n_clusters")
+SERIES_KEYS = ("strain", "striped", "count", "width", "gap", "phi_in", "s_y", "s_x", "contrast", "n_clusters",
+               "mode", "count_mean", "width_mean", "count_matches_mode")
 
 
 def stripe_series(frames, **params) -> dict[str, np.ndarray]:
@@ -303,8 +324,9 @@ def steady_stripes(series: dict, start: float | None = None) -> dict:
     sw = w & (series["striped"] > 0.5)
     out = {"striped": striped_frac > 0.5, "striped_fraction": striped_frac, "start": float(start),
            "frames": int(w.sum())}
-    for key in ("count", "width", "gap", "phi_in", "s_y", "contrast"):
-        sel = sw if key in ("width", "gap", "phi_in") else w
+    for key in ("count", "width", "gap", "phi_in", "s_y", "contrast", "mode", "count_mean", "width_mean",
+                "count_matches_mode"):
+        sel = sw if key in ("width", "gap", "phi_in", "mode", "count_mean", "width_mean", "count_matches_mode") else w
         m, e, _ = block_average(series[key][sel])
         out[key], out[f"{key}_err"] = m, e
     return out
