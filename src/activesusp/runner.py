@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import json
+import math
 import os
 import platform
 import sys
@@ -215,6 +216,23 @@ def _lock_info(fd) -> dict:
         return {}
 
 
+def is_being_written(directory: Path) -> bool:
+    """Whether a live process holds the run directory's writer lock (:func:`writer_lock`)."""
+    import fcntl
+
+    p = Path(directory) / LOCK_FILE
+    if not p.is_file():
+        return False
+    fd = os.open(p, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)  # releases a lock taken here
+    return False
+
+
 @contextlib.contextmanager
 def writer_lock(directory: Path, command: str):
     """Hold an exclusive OS lock (``flock``) on ``DIR/.lock`` for the life of a run; the kernel
@@ -402,7 +420,12 @@ def _run_locked(scene, d, sim, overwrite, resume, progress, quiet, previous, cha
 #: model 1.76 s/strain at n = 500, 10.7 at 3000; contact-only 1.88 at 3000), by the kind of scene
 BASE_BYTES = 3e8
 BYTES_PER_PARTICLE = {"pair_resistance": 6.0e3, "pairwise": 1.9e3, "one_body": 0.6e3}
-SECONDS_PER_PARTICLE_STRAIN = {"pair_resistance": 3.6e-3, "pairwise": 6.3e-4, "one_body": 1e-5}
+#: CPU seconds per particle and unit strain at phi 0.5, T~_A = 20 on the benchmark machine
+#: (benchmarks/scaling/results.md, 2026-12-15: the full model 6.67 s/strain at N = 3000 on the
+#: compiled step; contact-only 1.21; drag and torque 0.02 at N = 3000)
+SECONDS_PER_PARTICLE_STRAIN = {"pair_resistance": 2.2e-3, "pairwise": 4.0e-4, "one_body": 1e-5}
+#: and its growth with N (s/strain ~ N^1.26 for the full model, N = 500 ... 30000)
+COST_EXPONENT = {"pair_resistance": 1.26, "pairwise": 1.1, "one_body": 1.0}
 
 
 def estimate(scene: Scene) -> dict:
@@ -417,8 +440,20 @@ def estimate(scene: Scene) -> dict:
     classes = [reg[k] for k in scene.interactions]
     kind = ("pair_resistance" if any(c.pair_resistance and c.name == "lubrication" for c in classes)
             else "pairwise" if any(c.pairwise for c in classes) else "one_body")
-    return {"bytes": BASE_BYTES + BYTES_PER_PARTICLE[kind] * n,
-            "seconds_per_strain": SECONDS_PER_PARTICLE_STRAIN[kind] * n, "kind": kind}
+    spp = SECONDS_PER_PARTICLE_STRAIN[kind] * n * (n / 3000.0) ** (COST_EXPONENT[kind] - 1.0)
+    if kind == "pair_resistance":
+        # the measured dependence on the torque and the area fraction (results.md: the steps per
+        # strain grow ~(1 + |T~_A|/40), the factorization's fill ~e^(12 (phi - 0.5)): x2.7 at
+        # T~_A = 110, x12 at phi 0.7)
+        spec = scene.interactions.get("active_torque")
+        t = 20.0
+        for field in ("torque", "torque_abs"):  # its value at the start (a protocol: its first)
+            f = getattr(spec, field, None) if spec is not None else None
+            if callable(f):
+                t = abs(float(f(0.0, 0.0)))
+                break
+        spp *= (1.0 + t / 40.0) / 1.5 * math.exp(12.4 * (scene.system.phi - 0.5))
+    return {"bytes": BASE_BYTES + BYTES_PER_PARTICLE[kind] * n, "seconds_per_strain": spp, "kind": kind}
 
 
 def available_memory() -> float | None:

@@ -124,10 +124,12 @@ def plan_point(d: Path, scene: Scene, overwrite: bool = False, retry_failed: boo
     action "run" (a fresh run), "rerun" (a fresh run over what is there), "resume" (from the
     checkpoint) or "skip". Raises SceneError when the directory holds a run that the point's
     scene cannot resume (another system, flow kind or set of interactions)."""
-    from .runner import _read_summary, holds_run, resume_changes
+    from .runner import _read_summary, holds_run, is_being_written, resume_changes
 
     if not d.exists() or not holds_run(d):
         return "run", "new point"
+    if is_being_written(d):
+        return "skip", "busy: another live process writes it"
     if overwrite:
         return "rerun", "--overwrite"
     summary = _read_summary(d)
@@ -285,11 +287,22 @@ def list_points(scene: Scene, grid: dict, directory) -> list[dict]:
         p = d / n
         status = _read_summary(p).get("status", "unknown") if p.exists() and holds_run(p) else "new"
         try:
-            action = plan_point(p, sc)[0]
+            action, why = plan_point(p, sc)
         except SceneError as e:
-            action = f"refused: {e}"
-        out.append({"index": k, "name": n, "point": dict(zip(grid, v)), "status": status, "next": action})
+            action, why = "refused", str(e)
+        out.append({"index": k, "name": n, "point": dict(zip(grid, v)), "status": status, "next": action, "why": why,
+                    "cpu_s": _cost(p, sc) if action in ("run", "rerun", "resume") else 0.0})
     return out
+
+
+def _cost(d: Path, scene: Scene) -> float:
+    """Estimated CPU seconds to finish the point (runner.estimate times the strain left)."""
+    from .runner import _read_summary, estimate
+
+    sps = estimate(scene).get("seconds_per_strain") or 0.0
+    target = scene.run.strain if scene.run.strain is not None else scene.run.time
+    done = (_read_summary(d).get("strain" if scene.run.strain is not None else "time") or 0.0) if d.exists() else 0.0
+    return float(sps * max((target or 0.0) - float(done), 0.0))
 
 
 #: the per-point columns of :func:`collect` taken from summary.json (run metadata)
@@ -390,10 +403,22 @@ def cmd_sweep(args) -> int:
     try:
         scene = Scene.load(args.scene, args.set or ())
         grid = parse_grid(args.grid)
+        rows = list_points(scene, grid, args.output)
         if args.list:
-            for r in list_points(scene, grid, args.output):
-                print(f"{r['index']:4d}  {r['name']:40s} {r['status']:12s} next: {r['next']}")
+            for r in rows:
+                print(f"{r['index']:4d}  {r['name']:40s} {r['status']:12s} next: {r['next']}"
+                      + (f" (~{r['cpu_s'] / 60:.3g} CPU min)" if r["cpu_s"] else "")
+                      + (f" ({r['why']})" if r["next"] in ("refused",) or r["why"].startswith("busy") else ""))
+            print(f"to run: ~{sum(r['cpu_s'] for r in rows) / 3600:.3g} CPU hours (runner.estimate, "
+                  "the benchmark machine)")
             return 0
+        if not args.quiet:
+            todo = [r for r in rows if r["cpu_s"] and (args.index is None or r["index"] == args.index)]
+            for r in todo:
+                print(f"plan: {r['name']}: {r['next']}, ~{r['cpu_s'] / 60:.3g} CPU min", file=sys.stderr)
+            if todo:
+                print(f"plan: {len(todo)} point(s), ~{sum(r['cpu_s'] for r in todo) / 3600:.3g} CPU hours",
+                      file=sys.stderr, flush=True)
 
         def progress(done, total, name, status):
             if not args.quiet:

@@ -253,7 +253,10 @@ def test_the_estimate_is_printed_for_a_large_run(scene_b):
     assert est["kind"] == "one_body" and est["bytes"] > 0
     full = estimate(Scene.load(ROOT / "examples" / "demo.toml").with_overrides(["system.n=3000"]))
     assert full["kind"] == "pair_resistance"
-    assert full["seconds_per_strain"] == pytest.approx(10.8, rel=0.1)  # benchmarks/scaling: 10.7 s at n = 3000
+    assert full["seconds_per_strain"] == pytest.approx(6.67, rel=0.1)  # benchmarks/scaling: 6.67 s at n = 3000
+    t110 = estimate(Scene.load(ROOT / "examples" / "demo.toml").with_overrides(
+        ["system.n=3000", "interactions.active_torque.torque=110"]))
+    assert t110["seconds_per_strain"] == pytest.approx(17.9, rel=0.15)  # measured 17.9
     check_resources(sc, quiet=False)
 
 

@@ -169,3 +169,20 @@ def test_scheduler_without_a_reachable_cluster_is_a_clear_error(tmp_path, capsys
     code = main(["sweep", str(scene), "-o", str(tmp_path / "s"), "--grid", "interactions.active_torque.torque=0",
                  "--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout", "2"])
     assert code == 2 and "cannot reach the dask scheduler" in capsys.readouterr().err
+
+
+def test_a_point_another_process_writes_is_left_alone(tmp_path):
+    """A point whose directory is locked by a live writer (another array task) is skipped as
+    busy, and --list says so."""
+    from activesusp.runner import writer_lock
+
+    d = tmp_path / "s"
+    grid = parse_grid(["interactions.active_torque.torque=0,20"])
+    sweep(_scene(), grid, d, index=0)
+    with writer_lock(d / "torque=0", "a test holding the lock"):
+        assert plan_point(d / "torque=0", _scene())[0] == "skip"
+        rows = list_points(_scene(), grid, d)
+        assert rows[0]["next"] == "skip" and rows[0]["why"].startswith("busy")
+        out = sweep(_scene(), grid, d)
+        assert out["torque=0"]["action"] == "skip" and out["torque=20"]["action"] == "run"
+    assert plan_point(d / "torque=0", _scene())[0] == "skip"  # completed, and free again
