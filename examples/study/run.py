@@ -1,0 +1,78 @@
+"""The study's driver (issue 16): the grid in the order of its value, resumable across
+sessions, every finished point's compact results saved into the repository as it completes.
+
+    python examples/study/run.py --list                     # the plan: points, status, CPU hours
+    python examples/study/run.py --stage width_fit --workers 2
+    python examples/study/run.py --stage width_fit --index 3   # one point (a cluster array task)
+
+Stages, highest value first (the issue's budget note): ``width_fit`` (the stripe width against
+T~_A at phi 0.4 and 0.5, the points of the linear fit), ``width_more`` (phi 0.3, second seeds),
+``phase`` (the phase boundary: phi 0.3-0.7 at T~_A 20-110), ``negative`` (T~_A < 0, where the
+study finds no stripes). Every point is examples/study/stripes.toml (N = 3000, the study's
+contact model, strain 100) with its overrides, run by the resumable study driver
+(``activesusp sweep``: docs/studies.md) into ``--runs`` (default runs/study/<stage>); after each
+point its summary, scene and snapshot go to docs/reproduction/data/<stage>/<point>/ with the
+stage's manifest and table (examples/study/save_results.py), so a point is never computed twice.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from save_results import main as save_results  # noqa: E402
+
+from activesusp.scene import Scene  # noqa: E402
+from activesusp.sweep import list_points, parse_grid, sweep  # noqa: E402
+
+#: stage: (grid, fixed overrides)
+STAGES = {
+    "width_fit": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.5,0.4"], []),
+    "width_more": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.3"], []),
+    "width_seed2": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.5,0.4"], ["system.seed=2"]),
+    "phase": (["interactions.active_torque.torque=20,60,110", "system.phi=0.6,0.7"], []),
+    "negative": (["interactions.active_torque.torque=-20,-60", "system.phi=0.5"], []),
+}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--stage", choices=list(STAGES), default="width_fit")
+    p.add_argument("--runs", default=None, help="where the run directories go (default runs/study/STAGE)")
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--index", type=int, default=None)
+    p.add_argument("--list", action="store_true", help="the plan of every stage, and exit")
+    args = p.parse_args(argv)
+    base = Scene.load(HERE / "stripes.toml")
+    stages = list(STAGES) if args.list else [args.stage]
+    total = 0.0
+    for stage in stages:
+        grid_items, fixed = STAGES[stage]
+        scene = base.with_overrides(fixed) if fixed else base
+        runs = Path(args.runs or f"runs/study/{stage}")
+        grid = parse_grid(grid_items)
+        rows = list_points(scene, grid, runs)
+        cost = sum(r["cpu_s"] for r in rows)
+        total += cost
+        print(f"== {stage}: {len(rows)} points, ~{cost / 3600:.2g} CPU hours left ({runs})")
+        for r in rows:
+            print(f"   {r['index']:3d} {r['name']:32s} {r['status']:11s} next: {r['next']}"
+                  + (f" ~{r['cpu_s'] / 60:.3g} CPU min" if r["cpu_s"] else ""))
+        if args.list:
+            continue
+
+        def saved(done, n, name, status, runs=runs, stage=stage):
+            print(f"[{done}/{n}] {name}: {status}", flush=True)
+            save_results([str(runs), "--name", stage])
+
+        sweep(scene, grid, runs, workers=args.workers, analyze=True, index=args.index, progress=saved)
+    if args.list:
+        print(f"== every stage: ~{total / 3600:.2g} CPU hours left")
+
+
+if __name__ == "__main__":
+    main()
