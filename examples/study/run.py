@@ -6,9 +6,12 @@ sessions, every finished point's compact results saved into the repository as it
     python examples/study/run.py --stage width_fit --index 3   # one point (a cluster array task)
 
 Stages, highest value first (the issue's budget note): ``width_fit`` (the stripe width against
-T~_A at phi 0.4 and 0.5, the points of the linear fit), ``width_more`` (phi 0.3, second seeds),
-``phase`` (the phase boundary: phi 0.3-0.7 at T~_A 20-110), ``negative`` (T~_A < 0, where the
-study finds no stripes). Every point is examples/study/stripes.toml (N = 3000, the study's
+T~_A at phi 0.4 and 0.5, the points of the linear fit), ``width_more`` (phi 0.3),
+``width_seed2`` (the fit points' second seeds), ``signs`` (T~_A = 0 and < 0 at phi 0.5, where
+the study finds no stripes), ``phase_06`` and ``phase_07`` (the phase boundary at phi 0.6, 0.7,
+T~_A 20-110), ``long`` (phi 0.4 at T~_A 40-80 to strain 200: their onset is late).
+A point whose results are committed (docs/reproduction/data/<stage>/<point>/summary.json at the
+scene's strain) is "saved" and never run again, whatever the run directories hold. Every point is examples/study/stripes.toml (N = 3000, the study's
 contact model, strain 100) with its overrides, run by the resumable study driver
 (``activesusp sweep``: docs/studies.md) into ``--runs`` (default runs/study/<stage>); after each
 point its summary, scene and snapshot go to docs/reproduction/data/<stage>/<point>/ with the
@@ -29,33 +32,52 @@ from save_results import main as save_results  # noqa: E402
 from activesusp.scene import Scene  # noqa: E402
 from activesusp.sweep import list_points, parse_grid, sweep  # noqa: E402
 
-#: stage: (grid, fixed overrides)
+#: stage: (grid, fixed overrides), highest value first
 STAGES = {
     "width_fit": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.5,0.4"], []),
     "width_more": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.3"], []),
     "width_seed2": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.5,0.4"], ["system.seed=2"]),
-    "phase": (["interactions.active_torque.torque=20,60,110", "system.phi=0.6,0.7"], []),
-    "negative": (["interactions.active_torque.torque=-20,-60", "system.phi=0.5"], []),
+    "signs": (["interactions.active_torque.torque=0,-20,-60", "system.phi=0.5"], []),
+    "phase_06": (["interactions.active_torque.torque=60,20,110", "system.phi=0.6"], []),
+    "long": (["interactions.active_torque.torque=40,60,80", "system.phi=0.4"], ["run.strain=200"]),
+    "phase_07": (["interactions.active_torque.torque=20,60,110", "system.phi=0.7"], []),
 }
+DATA = HERE.parent.parent / "docs" / "reproduction" / "data"
+
+
+def committed(stage: str, name: str, scene: Scene) -> bool:
+    """The point's results are in the repository (save_results.py) at the scene's strain."""
+    import json
+
+    p = DATA / stage / name / "summary.json"
+    if not p.is_file():
+        return False
+    s = json.loads(p.read_text())
+    target = scene.run.strain
+    return s.get("status") == "completed" and (target is None or s.get("strain", 0.0) >= target * (1 - 1e-9))
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--stage", choices=list(STAGES), default="width_fit")
-    p.add_argument("--runs", default=None, help="where the run directories go (default runs/study/STAGE)")
+    p.add_argument("--stage", choices=list(STAGES), nargs="+", default=["width_fit"],
+                   help="one or more stages, run in the order given")
+    p.add_argument("--runs", default=None, help="where the run directories go: RUNS/STAGE/POINT (default runs/study)")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--index", type=int, default=None)
     p.add_argument("--list", action="store_true", help="the plan of every stage, and exit")
     args = p.parse_args(argv)
     base = Scene.load(HERE / "stripes.toml")
-    stages = list(STAGES) if args.list else [args.stage]
+    stages = list(STAGES) if args.list else args.stage
     total = 0.0
     for stage in stages:
         grid_items, fixed = STAGES[stage]
         scene = base.with_overrides(fixed) if fixed else base
-        runs = Path(args.runs or f"runs/study/{stage}")
+        runs = Path(args.runs or "runs/study") / stage
         grid = parse_grid(grid_items)
         rows = list_points(scene, grid, runs)
+        for r in rows:
+            if committed(stage, r["name"], scene.with_overrides([f"{k}={v}" for k, v in r["point"].items()])):
+                r.update(status="saved", next="skip", cpu_s=0.0)
         cost = sum(r["cpu_s"] for r in rows)
         total += cost
         print(f"== {stage}: {len(rows)} points, ~{cost / 3600:.2g} CPU hours left ({runs})")
@@ -64,12 +86,16 @@ def main(argv=None):
                   + (f" ~{r['cpu_s'] / 60:.3g} CPU min" if r["cpu_s"] else ""))
         if args.list:
             continue
+        todo = [r["index"] for r in rows if r["next"] != "skip" and (args.index is None or r["index"] == args.index)]
+        if not todo:
+            print(f"   {stage}: nothing left to run")
+            continue
 
         def saved(done, n, name, status, runs=runs, stage=stage):
             print(f"[{done}/{n}] {name}: {status}", flush=True)
             save_results([str(runs), "--name", stage])
 
-        sweep(scene, grid, runs, workers=args.workers, analyze=True, index=args.index, progress=saved)
+        sweep(scene, grid, runs, workers=args.workers, analyze=True, index=todo, progress=saved)
     if args.list:
         print(f"== every stage: ~{total / 3600:.2g} CPU hours left")
 

@@ -31,7 +31,10 @@ import csv
 import itertools
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
+
+import numpy as np
 
 from .scene import Scene, SceneError, parse_override
 
@@ -195,10 +198,12 @@ def update_manifest(d: Path, grid: dict, entries: dict) -> dict:
 
 
 def sweep(scene: Scene, grid: dict, directory, executor: cf.Executor | None = None, workers: int = 1,
-          overwrite: bool = False, analyze: bool = False, retry_failed: bool = False, index: int | None = None,
+          overwrite: bool = False, analyze: bool = False, retry_failed: bool = False,
+          index: int | Sequence[int] | None = None,
           progress=None) -> dict:
     """Run the study's points into ``directory/<name>``; returns ``{name: {status, error, point,
-    action}}`` for the points of this invocation (every point, or point ``index`` alone).
+    action}}`` for the points of this invocation (every point, or point ``index`` alone, or the
+    points of a sequence of indices, in index order).
 
     ``executor``: any concurrent.futures.Executor (default: a process pool of ``workers``,
     or in-process when ``workers == 1``). Each point is planned by :func:`plan_point` (run,
@@ -214,9 +219,11 @@ def sweep(scene: Scene, grid: dict, directory, executor: cf.Executor | None = No
     pts = points(scene, grid)
     values = {n: dict(zip(grid, v)) for (n, _), v in zip(pts, itertools.product(*grid.values()))}
     if index is not None:
-        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(pts):
-            raise SceneError(f"--index {index}: the study has points 0 .. {len(pts) - 1} (see --list)")
-        pts = [pts[index]]
+        wanted = [index] if isinstance(index, (int, bool)) else list(index)
+        for i in wanted:
+            if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < len(pts):
+                raise SceneError(f"--index {i}: the study has points 0 .. {len(pts) - 1} (see --list)")
+        pts = [pts[i] for i in sorted(set(int(i) for i in wanted))]
     plans = {n: plan_point(d / n, sc, overwrite, retry_failed) for n, sc in pts}  # SceneError before any run
     d.mkdir(parents=True, exist_ok=True)
     result = {}
@@ -308,7 +315,8 @@ def _cost(d: Path, scene: Scene) -> float:
 #: the per-point columns of :func:`collect` taken from summary.json (run metadata)
 RUN_COLUMNS = ("status", "n", "phi", "seed", "strain", "steps", "steps_per_strain", "seconds_per_strain")
 #: stripe measures reported by ``activesusp analyze`` (value and, where it has one, its error)
-STRIPE_COLUMNS = ("striped", "count", "width", "gap", "phi_in", "s_y", "contrast", "onset", "growth_rate")
+STRIPE_COLUMNS = ("striped", "count", "width", "gap", "phi_in", "s_y", "contrast", "onset", "growth_rate", "mode",
+                  "count_mean", "width_mean", "width_mode", "phi_in_mode", "width_conservation", "striped_fraction")
 
 
 def collect(directory, out=None) -> Path:

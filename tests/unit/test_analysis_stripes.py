@@ -207,3 +207,41 @@ def test_the_mean_level_width_moves_with_the_filling_fraction(k, rows, wide):
         assert s.width_mean > s.width
     summ = s.summary()
     assert summ["width_mean"] == s.width_mean and summ["count_mean"] == k and summ["count_matches_mode"]
+
+
+@pytest.mark.parametrize("k, rows", [(1, 6), (2, 4), (3, 3), (4, 2), (2, 8), (1, 12)])
+def test_the_mode_widths_recover_known_bands_in_empty_gaps(k, rows):
+    """N_s = m* definitions on bands of known extent L in empty gaps, filling f = k L / Ly of
+    the box. The smoothed profile (Gaussian, sigma = 1 a) of a sharp band crosses its mean level
+    (f phi_in) at sigma Phi^-1(1 - f) outside each edge, so the length above the mean per band
+    is L - 2 sigma Phi^-1(f) (wider for f < 1/2, narrower for f > 1/2); the disks' round edges
+    add a few tenths of a. The conservation width phi Ly / (phi_in_mode m*) is the band's mass
+    per length over the density above the mean: equal to it where the region above the mean holds
+    the whole band (f < 1/2), larger where it lies inside the band."""
+    from scipy.stats import norm
+
+    st = hex_bands(k, rows, jitter=0.05)
+    s = Stripes().compute(st)
+    extent = (rows - 1) * np.sqrt(3) + 2.0
+    fill = k * extent / 40.0
+    predicted = extent - 2.0 * s.smoothing * norm.ppf(fill)
+    assert s.striped and s.mode == k
+    assert abs(s.width_mode - predicted) < 0.3
+    # conservation holds by construction: phi Ly = phi_in N_s L_s
+    assert s.phi_in_mode * s.mode * s.width_conservation == pytest.approx(s.profile.mean() * 40.0)
+    if fill < 0.5:
+        assert s.width_conservation == pytest.approx(s.width_mode, rel=0.02)
+    else:
+        assert s.width_mode < s.width_conservation <= extent + 0.3
+
+
+def test_the_mode_widths_follow_the_mode_when_the_runs_miscount():
+    """A band split by a thin dip (two runs at the half level) is still one band of the mode."""
+    st = hex_bands(2, 6, jitter=0.02)
+    pos = st.pos.copy()
+    keep = ~((np.abs(pos[:, 1] - (1.0 + 2.5 * np.sqrt(3))) < 0.5) & (np.arange(len(pos)) % 2 == 0))
+    st = State(pos=pos[keep], radius=np.ones(keep.sum()), box=st.box)
+    s = Stripes().compute(st)
+    assert s.mode == 2
+    extent = 5 * np.sqrt(3) + 2.0
+    assert abs(s.width_mode - extent) < 1.5

@@ -100,6 +100,16 @@ def test_one_point_by_index_and_the_list(tmp_path):
         sweep(_scene(), grid, d, index=3)
 
 
+def test_a_list_of_indices_runs_exactly_those_points(tmp_path):
+    d = tmp_path / "s"
+    grid = parse_grid(["interactions.active_torque.torque=0,20,40"])
+    out = sweep(_scene(), grid, d, index=[2, 0])
+    assert list(out) == ["torque=0", "torque=40"]
+    assert [r["next"] for r in list_points(_scene(), grid, d)] == ["skip", "run", "skip"]
+    with pytest.raises(SceneError, match="--index -1"):
+        sweep(_scene(), grid, d, index=[0, -1])
+
+
 def test_collect_writes_one_row_per_point(tmp_path):
     d = tmp_path / "s"
     sweep(_scene(), parse_grid(["interactions.active_torque.torque=0,20", "system.phi=0.3,0.35"]), d, analyze=True)

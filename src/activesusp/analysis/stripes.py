@@ -51,6 +51,13 @@ L_s < P/2. ``mode`` is the dominant index m* of S(k_y) (bands of period Ly/m*), 
 ``count_matches_mode`` says whether the half-level count equals it (a count that does not is a
 defect of the measure, not a result).
 
+Two more definitions take the count from S(k_y), N_s = m*, so they cannot disagree with the
+dominant mode whatever the smoothing merges or splits: ``width_mode`` = (length of y where
+phi_s is above its mean) / m*, and the study's conservation width ``width_conservation`` =
+phi Ly / (phi_in_mode m*), from its relation phi L_box = phi_in N_s L_s (gaps counted empty),
+with ``phi_in_mode`` the exact phi(y) averaged where phi_s is above its mean. On sharp bands of
+extent L_s in empty gaps both equal L_s up to the smoothing's shift of the crossing.
+
 In a small box the band period is quantized: N_s bands fit only with period Ly / N_s, so
 widths and gaps are only meaningful up to that quantization (use Ly >> period).
 """
@@ -186,6 +193,7 @@ class Stripes:
     (y_start, width) in units of a; ``n_stripes``, ``width``, ``width_std``, ``gap``,
     ``phi_in`` (no bands and NaN geometry when not striped; ``runs`` keeps the raw runs);
     ``n_stripes_mean``, ``width_mean`` (runs above the mean level), ``count_matches_mode``;
+    ``width_mode``, ``phi_in_mode``, ``width_conservation`` (N_s = m*; module docstring);
     ``in_band`` (N,) bool (centre inside a band); ``n_clusters``.
 
     Example
@@ -249,6 +257,16 @@ class Stripes:
         #: whether the band count agrees with the dominant mode of S(k_y) (a count that does
         #: not is a defect of the measure, not a result)
         self.count_matches_mode = bool(self.striped and self.n_stripes == self.mode)
+        # the third and fourth definitions take the count from S(k_y), N_s = m*, so they cannot
+        # disagree with it: the length above the mean shared among m* bands, and the study's
+        # conservation width phi Ly = phi_in N_s L_s with phi_in the density above the mean
+        above = self.smoothed > mean
+        if self.striped and above.any():
+            self.width_mode = float(above.sum() * dy / self.mode)
+            self.phi_in_mode = float(self.profile[above].mean())
+            self.width_conservation = float(self.profile.mean() * ly / (self.phi_in_mode * self.mode))
+        else:
+            self.width_mode = self.phi_in_mode = self.width_conservation = math.nan
         self.in_band = inside[np.minimum((f.y / dy).astype(np.int64), nb - 1)]
         self._edge_distance = self._distance_to_edges(f.y, runs, dy, ly)
         labels, wraps = wrapping_clusters(f, self.cluster_gap)
@@ -291,11 +309,13 @@ class Stripes:
                 "width_std": self.width_std, "gap": self.gap, "phi_in": self.phi_in,
                 "s_y": self.s_y, "s_x": self.s_x, "mode": self.mode, "contrast": self.contrast,
                 "n_clusters": self.n_clusters, "count_mean": self.n_stripes_mean, "width_mean": self.width_mean,
-                "count_matches_mode": self.count_matches_mode}
+                "count_matches_mode": self.count_matches_mode, "width_mode": self.width_mode,
+                "phi_in_mode": self.phi_in_mode, "width_conservation": self.width_conservation}
 
 
 SERIES_KEYS = ("strain", "striped", "count", "width", "gap", "phi_in", "s_y", "s_x", "contrast", "n_clusters",
-               "mode", "count_mean", "width_mean", "count_matches_mode")
+               "mode", "count_mean", "width_mean", "count_matches_mode", "width_mode", "phi_in_mode",
+               "width_conservation")
 
 
 def stripe_series(frames, **params) -> dict[str, np.ndarray]:
@@ -324,9 +344,13 @@ def steady_stripes(series: dict, start: float | None = None) -> dict:
     sw = w & (series["striped"] > 0.5)
     out = {"striped": striped_frac > 0.5, "striped_fraction": striped_frac, "start": float(start),
            "frames": int(w.sum())}
-    for key in ("count", "width", "gap", "phi_in", "s_y", "contrast", "mode", "count_mean", "width_mean",
-                "count_matches_mode"):
-        sel = sw if key in ("width", "gap", "phi_in", "mode", "count_mean", "width_mean", "count_matches_mode") else w
+    per_band = ("width", "gap", "phi_in", "mode", "count_mean", "width_mean", "count_matches_mode", "width_mode",
+                "phi_in_mode", "width_conservation")
+    for key in ("count", "s_y", "contrast") + per_band:
+        if key not in series:  # a series written before the key existed
+            out[key] = out[f"{key}_err"] = math.nan
+            continue
+        sel = sw if key in per_band else w
         m, e, _ = block_average(series[key][sel])
         out[key], out[f"{key}_err"] = m, e
     return out
