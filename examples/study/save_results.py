@@ -82,7 +82,7 @@ def _trajectory_products(run: Path, out: Path, start: float | None) -> None:
     tmp = out / "final.tmp.npz"
     np.savez_compressed(tmp, pos=f.pos.astype(np.float32), radius=f.radius.astype(np.float32),
                         vel=f.vel.astype(np.float32), omega=f.omega.astype(np.float32),
-                        box=np.array([f.box.lx, f.box.ly]), strain=f.strain, rate=f.rate, omega0=f.omega0)
+                        box=np.array([f.box.lx, f.box.ly, f.box.h[0, 1]]), strain=f.strain, rate=f.rate, omega0=f.omega0)
     tmp.replace(out / "final.npz")
 
 

@@ -1,0 +1,752 @@
+"""Build the study's report (issue 16) from the committed data alone: every figure of
+docs/reproduction.md, its table of points, and a verdict per claim of the study (MODEL.md
+section 8). It runs no simulation; what is not yet computed is reported as such, with the
+command that computes it.
+
+    python examples/study/report.py                 # docs/reproduction.md + docs/reproduction/figures/
+    python examples/study/report.py --out /tmp/rep  # /tmp/rep/reproduction.md (CI builds it there)
+
+Inputs, all under docs/reproduction/data/ (written by examples/study/run.py through
+save_results.py, and by the protocol scripts): ``<stage>/<point>/summary.json`` (steady-state
+rheology and stripe measures with errors), ``series.csv`` (stripe measures per frame),
+``profiles.csv``, ``rheology.csv``, ``final.npz``; ``pair/pair.csv`` (the pair experiment);
+``relax/<point>/`` (a thick stripe after the torque is weakened); ``protocol/<point>/`` (the torque
+switched off or reversed); ``reverse/<point>/`` (runs at -gammadot, for lambda_odd/even).
+
+Seeds. Points that differ only in the seed are combined: the mean over seeds, with the error
+the larger of the standard error over seeds and the in-run block errors' root mean square over
+sqrt(n); one seed keeps its in-run error. Where a point was also run longer (stage ``long``),
+only the longest run counts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+DATA = ROOT / "docs" / "reproduction" / "data"
+sys.path.insert(0, str(HERE))
+
+#: the width definitions of docs/analysis.md: summary key, label
+WIDTHS = {"width_conservation": "conservation (the study's: phi L = phi_in N_s L_s, N_s = m*)",
+          "width_mode": "mode (length above the mean / m*)",
+          "width": "half level (runs above (max + min)/2)",
+          "width_mean": "above the mean (runs)"}
+STEADY_STAGES = ("width_fit", "width_more", "width_seed2", "signs", "phase_06", "phase_07", "long")
+
+
+# ----------------------------------------------------------------------------------- data
+
+
+@dataclass
+class Point:
+    stage: str
+    name: str
+    path: Path
+    summary: dict
+    torque: float
+    phi: float
+    seed: int
+    n: int
+    strain: float
+    flow: str
+    rate: float
+
+    @property
+    def stripes(self) -> dict:
+        return self.summary.get("stripes") or {}
+
+    def rheo(self, key):
+        r = (self.summary.get("rheology") or {}).get(key) or {}
+        return r.get("mean", math.nan), r.get("err", math.nan)
+
+    def series(self) -> dict | None:
+        return _read_csv(self.path / "series.csv")
+
+    def profiles(self) -> dict | None:
+        return _read_csv(self.path / "profiles.csv")
+
+
+def _read_csv(p: Path) -> dict | None:
+    if not p.is_file():
+        return None
+    with open(p, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows:
+        return None
+    return {k: np.array([float(r[k]) if r[k] not in ("", None) else math.nan for r in rows]) for k in rows[0]}
+
+
+def load_points(data: Path, stages=STEADY_STAGES) -> list[Point]:
+    out = []
+    for stage in stages:
+        for s in sorted((data / stage).glob("*/summary.json")):
+            summ = json.loads(s.read_text())
+            if summ.get("status") != "completed":
+                continue
+            sc = summ.get("scene") or {}
+            torque = ((sc.get("interactions") or {}).get("active_torque") or {}).get("torque", 0.0)
+            flow = sc.get("flow") or {}
+            out.append(Point(stage, s.parent.name, s.parent, summ, float(torque), float(summ.get("phi")),
+                             int(summ.get("seed", 0)), int(summ.get("n", 0)), float(summ.get("strain", 0.0)),
+                             flow.get("kind", "simple_shear"), float(flow.get("rate", 1.0))))
+    return out
+
+
+@dataclass
+class Combined:
+    """The seeds of one (phi, T~_A, flow, rate) point."""
+    phi: float
+    torque: float
+    flow: str
+    rate: float
+    runs: list = field(default_factory=list)
+
+    @property
+    def seeds(self):
+        return sorted(p.seed for p in self.runs)
+
+    @property
+    def n(self):
+        return self.runs[0].n
+
+    @property
+    def strain(self):
+        return min(p.strain for p in self.runs)
+
+    def striped_votes(self):
+        return [bool(p.stripes.get("striped")) for p in self.runs]
+
+    @property
+    def striped(self):
+        v = self.striped_votes()
+        return sum(v) > len(v) / 2
+
+    def value(self, get) -> tuple[float, float, int]:
+        """Seed combination of ``get(point) -> (value, err)`` (module docstring)."""
+        vals = [get(p) for p in self.runs]
+        vals = [(v, e) for v, e in vals if v is not None and math.isfinite(v)]
+        if not vals:
+            return math.nan, math.nan, 0
+        v = np.array([a for a, _ in vals])
+        e = np.array([b if b is not None and math.isfinite(b) else 0.0 for _, b in vals])
+        if v.size == 1:
+            return float(v[0]), float(e[0]), 1
+        sem = float(v.std(ddof=1) / math.sqrt(v.size))
+        return float(v.mean()), max(sem, float(np.sqrt(np.mean(e ** 2)) / math.sqrt(v.size))), int(v.size)
+
+    def stripe(self, key, striped_only=True):
+        def get(p):
+            if striped_only and not p.stripes.get("striped"):
+                return None, None
+            return p.stripes.get(key), p.stripes.get(f"{key}_err")
+        return self.value(get)
+
+    def rheo(self, key):
+        return self.value(lambda p: p.rheo(key))
+
+    def z(self):
+        return self.value(lambda p: (p.summary.get("Z"), p.summary.get("Z_err")))
+
+
+def combine(points: list[Point]) -> list[Combined]:
+    longest = {}
+    for p in points:
+        k = (p.phi, p.torque, p.flow, p.rate, p.seed)
+        if k not in longest or p.strain > longest[k].strain:
+            longest[k] = p
+    groups: dict = {}
+    for (phi, t, flow, rate, _), p in longest.items():
+        groups.setdefault((phi, t, flow, rate), Combined(phi, t, flow, rate)).runs.append(p)
+    return sorted(groups.values(), key=lambda c: (c.flow, c.rate, c.phi, c.torque))
+
+
+# ----------------------------------------------------------------------------------- theory
+
+
+def theory_alpha(delta: float = 1e-3) -> dict:
+    """alpha of MODEL.md section 8, ``alpha = 2 a R^FOmega_L / (R^TOmega_L - 8 pi eta0 a^3)``,
+    from this code's pair resistance functions (the leading terms of Jeffrey & Onishi 1984 /
+    Jeffrey 1992, ``activesusp._kernels.lubrication.coefficients``) for two equal spheres at
+    contact, where the regularized log factor is ln(1/delta): R^FOmega_L = be_i (the force on a
+    sphere per unit spin of itself, (1/6) ln(1/delta) in units 6 pi eta0 a^2), R^TOmega_L = c_ii
+    ((4/15) ln(1/delta), units 6 pi eta0 a^3); 8 pi eta0 a^3 = 4/3 in those units. Also the value
+    with the Stokes term added rather than subtracted (the total rotational resistance), since the
+    formula's sign is the reading a reader must check."""
+    from activesusp._kernels.lubrication import coefficients
+
+    g_log = math.log(1.0 / delta)
+    c = coefficients(1.0, 1.0, 1.0 / delta, g_log)
+    be, c_ii = c[2], c[4]
+    stokes = 4.0 / 3.0
+    return {"delta": delta, "R_FO": be, "R_TO": c_ii, "alpha": 2.0 * be / (c_ii - stokes),
+            "alpha_plus": 2.0 * be / (c_ii + stokes)}
+
+
+def theory_width(alpha: float, torque):
+    return alpha * np.asarray(torque, float) + 2.0 * (1.0 - alpha / 3.0)
+
+
+# ----------------------------------------------------------------------------------- figures
+
+
+def _fig(w=6.0, h=4.0, ncols=1, nrows=1, **kw):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(w, h), layout="constrained")
+    return fig, fig.subplots(nrows, ncols, squeeze=False, **kw)
+
+
+def _save(fig, out: Path, name: str) -> str:
+    p = out / "reproduction" / "figures" / f"{name}.png"
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    tmp.replace(p)
+    return f"reproduction/figures/{name}.png"
+
+
+def _phis(comb):
+    return sorted({c.phi for c in comb})
+
+
+def _shear(comb):
+    return [c for c in comb if c.flow == "simple_shear" and c.rate > 0]
+
+
+def fit_width(comb, key, phi_range=(0.3, 0.5)):
+    """Weighted linear fit L_s = p0 T~_A + p1 over the striped points with 0.3 <= phi <= 0.5."""
+    from activesusp.plot.figures import linear_fit
+
+    rows = [(c.torque, *c.stripe(key)[:2]) for c in _shear(comb)
+            if phi_range[0] - 1e-9 <= c.phi <= phi_range[1] + 1e-9 and c.torque > 0 and c.striped]
+    rows = [r for r in rows if math.isfinite(r[1])]
+    if len(rows) < 3 or len({r[0] for r in rows}) < 2:
+        return None
+    t, w, e = (np.array(x) for x in zip(*rows))
+    e = np.where(np.isfinite(e) & (e > 0), e, np.nanmax(e[np.isfinite(e)]) if np.isfinite(e).any() else 1.0)
+    # in-run block errors underestimate the scatter between points (one seed; the box's
+    # quantization): the covariance is scaled by the reduced chi^2 when it exceeds 1
+    p, cov = linear_fit(t, w, e)
+    chi2 = float(np.sum(((w - (p[0] * t + p[1])) / e) ** 2) / max(len(t) - 2, 1))
+    cov = cov * max(chi2, 1.0)
+    return {"p": p, "err": np.sqrt(np.diag(cov)), "cov": cov, "chi2": chi2, "n": len(t)}
+
+
+def figure_width(comb, out, alpha):
+    fig, axs = _fig(11, 7.5, 2, 2, sharex=True)
+    fits = {}
+    for ax, (key, label) in zip(axs.ravel(), WIDTHS.items()):
+        for k, phi in enumerate(_phis(_shear(comb))):
+            rows = [(c.torque, *c.stripe(key)[:2], c.striped, len(c.runs)) for c in _shear(comb)
+                    if c.phi == phi and c.torque > 0]
+            rows = [r for r in rows if r[3] and math.isfinite(r[1])]
+            if rows:
+                t, w, e, _, ns = zip(*rows)
+                ax.errorbar(t, w, yerr=e, fmt="os^vD"[k % 5], color=f"C{k}", capsize=2, label=rf"$\phi = {phi:g}$")
+        f = fit_width(comb, key)
+        fits[key] = f
+        tt = np.linspace(0, 115, 50)
+        if f is not None:
+            ax.plot(tt, f["p"][0] * tt + f["p"][1], "k-", lw=1,
+                    label=rf"fit $0.3\leq\phi\leq0.5$: ${f['p'][0]:.3f}(\pm{f['err'][0]:.3f})\,\tilde T_A + {f['p'][1]:.2f}(\pm{f['err'][1]:.2f})$")
+        ax.plot(tt, theory_width(alpha["alpha_plus"], tt), "k:", lw=1,
+                label=rf"theory, $\alpha = {alpha['alpha_plus']:.2f}$ (Stokes term added)")
+        ax.set_ylim(0, 45)
+        ax.set_title(label, fontsize=9)
+        ax.set_ylabel(r"$L_s/a$")
+        ax.legend(frameon=False, fontsize=7)
+    for ax in axs[-1]:
+        ax.set_xlabel(r"$\tilde T_A$")
+    return _save(fig, out, "width_vs_torque"), fits
+
+
+def figure_phase(comb, out, fit, phi_in_measured, gap_measured):
+    fig, axs = _fig(6.5, 4.5)
+    ax = axs[0, 0]
+    pts = [c for c in _shear(comb) if c.torque >= 0]
+    for c in pts:
+        votes = c.striped_votes()
+        mixed = 0 < sum(votes) < len(votes)
+        ax.scatter(c.torque, c.phi, s=60, marker="o", facecolors=("C3" if c.striped else "none"),
+                   edgecolors=("C1" if mixed else ("C3" if c.striped else "k")), lw=1.5)
+    ax.scatter([], [], c="C3", label="striped (S(k_y) verdict, window majority)")
+    ax.scatter([], [], facecolors="none", edgecolors="k", label="not striped")
+    if fit is not None:
+        p0, p1 = fit["p"]
+        styles = [(phi_in_measured, gap_measured, "C0-", rf"measured $\phi_{{in}}={phi_in_measured:.2f}$, $L_g={gap_measured:.1f}a$")]
+        styles += [(pin, 2.0, ls, rf"$\phi_{{in}}={pin}$, $L_g = 2a$") for pin, ls in ((0.7, "C2--"), (0.8, "C4-."), (0.9, "C5:"))]
+        for pin, lg, ls, lab in styles:
+            if not (math.isfinite(pin) and math.isfinite(lg)):
+                continue
+            ph = np.linspace(0.2, min(pin - 1e-3, 0.8), 200)
+            tb = (ph * lg / (pin - ph) - p1) / p0
+            ok = (tb > -20) & (tb < 200)
+            ax.plot(tb[ok], ph[ok], ls, lw=1, label=lab)
+    ax.set_xlim(-5, 130)
+    ax.set_ylim(0.25, 0.75)
+    ax.set_xlabel(r"$\tilde T_A$")
+    ax.set_ylabel(r"$\phi$")
+    ax.set_title(r"boundary $L_s(\tilde T_A) = \phi L_g / (\phi_{in} - \phi)$ with the fitted $L_s$", fontsize=9)
+    ax.legend(frameon=False, fontsize=7, loc="lower right")
+    return _save(fig, out, "phase_diagram")
+
+
+def figure_vs_torque(comb, out, name, panels):
+    """One panel per (getter, label); a line per phi; both signs of the torque."""
+    fig, axs = _fig(5.0 * len(panels), 3.8, len(panels), 1)
+    for ax, (get, label) in zip(axs[0], panels):
+        for k, phi in enumerate(_phis(_shear(comb))):
+            rows = [(c.torque, *get(c)[:2]) for c in _shear(comb) if c.phi == phi]
+            rows = sorted(r for r in rows if math.isfinite(r[1]))
+            if rows:
+                t, v, e = zip(*rows)
+                ax.errorbar(t, v, yerr=e, fmt="o-", ms=4, color=f"C{k}", capsize=2, label=rf"$\phi={phi:g}$")
+        ax.axvline(0, color="0.8", lw=0.8)
+        ax.set_xlabel(r"$\tilde T_A$")
+        ax.set_ylabel(label)
+        ax.legend(frameon=False, fontsize=7)
+    return _save(fig, out, name)
+
+
+def figure_stationarity(points, out):
+    """S(k*_y) and the mode width against strain for every point with a stripe series."""
+    with_series = [(p, p.series()) for p in points]
+    with_series = [(p, s) for p, s in with_series if s is not None]
+    if not with_series:
+        return None
+    fig, axs = _fig(11, 6, 2, 1, sharex=True)
+    for k, (p, s) in enumerate(with_series):
+        lab = rf"{p.stage}: $\phi={p.phi:g}$, $\tilde T_A={p.torque:g}$, seed {p.seed}"
+        axs[0, 0].semilogy(s["strain"], np.maximum(s["s_y"], 1e-2), "-", lw=0.8, color=f"C{k % 10}", label=lab)
+        key = "width_mode" if "width_mode" in s else "width"
+        axs[1, 0].plot(s["strain"], s[key], "-", lw=0.8, color=f"C{k % 10}")
+        start = (p.summary.get("microstructure") or {}).get("start")
+        if start is not None:
+            axs[0, 0].axvline(start, color=f"C{k % 10}", ls=":", lw=0.6)
+    axs[0, 0].axhline(10, color="k", lw=0.6, ls="--")
+    axs[0, 0].set_ylabel(r"$S(k^*_y)$ (dashed: verdict threshold)")
+    axs[1, 0].set_ylabel(r"mode width $L_s/a$")
+    axs[1, 0].set_xlabel(r"strain $\dot\gamma t$ (dotted: window start)")
+    axs[0, 0].legend(frameon=False, fontsize=6, ncol=2)
+    return _save(fig, out, "stationarity")
+
+
+def figure_profiles(comb, out, phi=0.5):
+    rows = [(c, c.runs[0].profiles()) for c in _shear(comb) if c.phi == phi]
+    rows = [(c, p) for c, p in rows if p is not None]
+    if not rows:
+        return None
+    fig, axs = _fig(11, 6.5, 2, 2, sharex=True)
+    for k, (c, p) in enumerate(sorted(rows, key=lambda r: r[0].torque)):
+        lab = rf"$\tilde T_A={c.torque:g}$ (seed {c.runs[0].seed})"
+        axs[0, 0].plot(p["y"], p["ux_lab"] - p["y"] * c.rate, color=f"C{k}", lw=0.9, label=lab)
+        axs[0, 1].plot(p["y"], p["ux"] - p["y"] * c.rate, color=f"C{k}", lw=0.9, label=lab)
+        axs[1, 0].plot(p["y"], p["phi"], color=f"C{k}", lw=0.9)
+        axs[1, 1].plot(p["y"], p["omega_rel"], color=f"C{k}", lw=0.9)
+    axs[0, 0].set_title(r"lab frame: $\langle U_x\rangle - \dot\gamma y$", fontsize=9)
+    axs[0, 1].set_title(r"stripe frame (aligned on $m^*$): $\langle U_x\rangle - \dot\gamma y$", fontsize=9)
+    axs[1, 0].set_ylabel(r"$\phi(y)$ (stripe frame)")
+    axs[1, 1].set_ylabel(r"$\langle\Omega_z\rangle/\Omega_0$ (stripe frame)")
+    for ax in axs[1]:
+        ax.set_xlabel(r"$y/a$")
+    axs[0, 0].legend(frameon=False, fontsize=7)
+    return _save(fig, out, "profiles_phi05")
+
+
+def _draw_final(ax, path: Path, title: str):
+    from matplotlib.collections import EllipseCollection
+
+    z = np.load(path)
+    lx, ly = float(z["box"][0]), float(z["box"][1])
+    pos, r = z["pos"].astype(float), z["radius"].astype(float)
+    pos[:, 0] %= lx
+    pos[:, 1] %= ly
+    w0 = float(z["omega0"])
+    col = z["omega"] / w0 if math.isfinite(w0) and w0 != 0 else z["omega"]
+    ec = EllipseCollection(2 * r, 2 * r, np.zeros_like(r), units="xy", offsets=pos, offset_transform=ax.transData,
+                           cmap="RdBu_r", clim=(-1, 3) if math.isfinite(w0) and w0 != 0 else None)
+    ec.set_array(col)
+    ax.add_collection(ec)
+    ax.set_xlim(0, lx)
+    ax.set_ylim(0, ly)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_title(title, fontsize=8)
+    return ec
+
+
+def figure_snapshots(points, out, data):
+    picks = []
+    for phi in (0.6, 0.5):
+        for t in (60, 20, 0, -20, -60):
+            for p in points:
+                if p.phi == phi and p.torque == t and p.rate > 0 and (p.path / "final.npz").is_file():
+                    picks.append((p.path / "final.npz", rf"$\phi={phi:g}$, $\tilde T_A={t:g}$, strain {p.strain:g}"))
+                    break
+    for d in sorted((data / "protocol").glob("*/final.npz")):
+        picks.append((d, f"protocol {d.parent.name}"))
+    if not picks:
+        return None
+    picks = picks[:8]
+    ncol = min(4, len(picks))
+    nrow = (len(picks) + ncol - 1) // ncol
+    fig, axs = _fig(3.2 * ncol, 3.4 * nrow, ncol, nrow)
+    ec = None
+    for ax in axs.ravel()[len(picks):]:
+        ax.set_axis_off()
+    for ax, (p, title) in zip(axs.ravel(), picks):
+        ec = _draw_final(ax, p, title)
+    if ec is not None:
+        fig.colorbar(ec, ax=axs.ravel().tolist(), shrink=0.6, label=r"$\Omega_z/\Omega_0$")
+    return _save(fig, out, "snapshots")
+
+
+def figure_pair(data, out):
+    p = _read_csv(data / "pair" / "pair.csv")
+    if p is None:
+        return None
+    from matplotlib.patches import Circle
+
+    fig, axs = _fig(7, 4)
+    ax = axs[0, 0]
+    for k, t in enumerate(sorted(set(p["torque"]))):
+        m = p["torque"] == t
+        ax.plot(p["dx"][m], p["dy"][m], color=f"C{k}", lw=1, label=rf"$\tilde T_A={t:g}$")
+    ax.add_patch(Circle((0, 0), 2.0, fill=False, ls=":", color="k"))
+    ax.set_aspect("equal")
+    ax.set_xlim(-8, 8)
+    ax.set_xlabel(r"$(x_A-x_B)/a$")
+    ax.set_ylabel(r"$(y_A-y_B)/a$")
+    ax.legend(frameon=False, fontsize=7, ncol=2)
+    return _save(fig, out, "pair")
+
+
+def figure_relax(data, out):
+    runs = [(d, _read_csv(d / "series.csv"), json.loads((d / "summary.json").read_text()))
+            for d in sorted((data / "relax").glob("*")) if (d / "series.csv").is_file()]
+    if not runs:
+        return None
+    fig, axs = _fig(6.5, 4)
+    ax = axs[0, 0]
+    for k, (d, s, summ) in enumerate(runs):
+        key = "width_mode" if "width_mode" in s else "width"
+        ax.plot(s["strain"], s[key], "o-", ms=2, lw=0.8, color=f"C{k}", label=d.name)
+    ax.set_xlabel("strain after the switch")
+    ax.set_ylabel(r"mode width $L_s/a$")
+    ax.legend(frameon=False, fontsize=7)
+    return _save(fig, out, "relaxation")
+
+
+# ----------------------------------------------------------------------------------- verdicts
+
+CONFIRMED, REFUTED, UNDECIDED = "confirmed", "refuted", "cannot yet decide"
+
+
+def _fmt(v, e=None, nd=3):
+    if v is None or not math.isfinite(v):
+        return "-"
+    s = f"{v:.{nd}g}"
+    return s if e is None or not math.isfinite(e) else f"{s} +- {e:.2g}"
+
+
+def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
+    sh = _shear(comb)
+    out = []
+    pos = [c for c in sh if c.torque > 0]
+    nonpos = [c for c in sh if c.torque <= 0]
+    striped_pos = [c for c in pos if c.striped]
+    # 1. stripes for T > 0 above a threshold, none for T <= 0
+    if striped_pos and nonpos:
+        bad = [c for c in nonpos if c.striped]
+        v = REFUTED if bad else CONFIRMED
+        why = (f"{len(striped_pos)} of {len(pos)} positive-torque points striped; "
+               f"{len(nonpos) - len(bad)} of {len(nonpos)} points with T~_A <= 0 not striped "
+               f"({', '.join(f'phi {c.phi:g} T~_A {c.torque:g}' for c in nonpos)})")
+    else:
+        v, why = UNDECIDED, (f"{len(striped_pos)} striped positive-torque points; no T~_A <= 0 point run yet"
+                             if not nonpos else "no striped point yet")
+    out.append(("Stripes along the flow for T~_A > 0 above a phi-dependent threshold; none for T~_A <= 0", v, why))
+    # 2. faster spin on the stripe edges
+    rows = []
+    for c in striped_pos:
+        e, ee, _ = c.value(lambda p: ((p.summary.get("microstructure") or {}).get("spin_edge"),
+                                      (p.summary.get("microstructure") or {}).get("spin_edge_err")))
+        i, ie, _ = c.value(lambda p: ((p.summary.get("microstructure") or {}).get("spin_interior"),
+                                      (p.summary.get("microstructure") or {}).get("spin_interior_err")))
+        if math.isfinite(e) and math.isfinite(i):
+            rows.append((c, e, ee, i, ie))
+    if rows:
+        faster = [r for r in rows if r[1] - r[3] > 2 * math.hypot(r[2], r[4])]
+        v = CONFIRMED if len(faster) == len(rows) else (REFUTED if not faster else UNDECIDED)
+        why = (f"edge/free-rotor spin above the interior's by more than 2 sigma in {len(faster)} of {len(rows)} "
+               f"striped points (e.g. phi {rows[0][0].phi:g}, T~_A {rows[0][0].torque:g}: edge "
+               f"{_fmt(rows[0][1], rows[0][2])}, interior {_fmt(rows[0][3], rows[0][4])})")
+    else:
+        v, why = UNDECIDED, "no striped point with the edge/interior spin"
+    out.append(("Faster-spinning particles on the stripe edges", v, why))
+    # 3. width linear in T, independent of phi for 0.3 <= phi <= 0.5
+    f = fits.get("width_conservation") or fits.get("width")
+    if f is not None:
+        key = "width_conservation" if fits.get("width_conservation") is not None else "width"
+        slope_sig = f["p"][0] / f["err"][0]
+        per_phi = {}
+        for phi in (0.3, 0.4, 0.5):
+            sub = [c for c in comb if c.phi == phi]
+            g = fit_width(sub, key, (phi, phi))
+            if g is not None:
+                per_phi[phi] = g
+        linear = slope_sig > 3 and f["chi2"] < 4
+        why = (f"{key}: slope {_fmt(f['p'][0], f['err'][0])} a per unit T~_A ({slope_sig:.1f} sigma), intercept "
+               f"{_fmt(f['p'][1], f['err'][1])} a, reduced chi^2 {f['chi2']:.2g} over {f['n']} points")
+        if len(per_phi) >= 2:
+            slopes = [(phi, g["p"][0], g["err"][0]) for phi, g in per_phi.items()]
+            spread = max(s for _, s, _ in slopes) - min(s for _, s, _ in slopes)
+            sig = math.hypot(*[e for _, _, e in slopes[:2]])
+            why += "; per phi " + ", ".join(f"{phi:g}: {_fmt(s, e)}" for phi, s, e in slopes)
+            v = CONFIRMED if linear and spread < 2 * sig else (REFUTED if spread > 3 * sig else UNDECIDED)
+        else:
+            v = UNDECIDED
+            why += "; a slope per phi needs striped points at two torques for two values of phi"
+        th = theory_width(alpha["alpha"], 20.0)
+        why += (f". Theory (MODEL.md 8): alpha = {alpha['alpha']:.2f} as written (L_s(20) = {th:.0f} a), "
+                f"{alpha['alpha_plus']:.2f} with the Stokes term added; the measured slope is "
+                f"{f['p'][0] / alpha['alpha_plus']:.2g} of the latter")
+    else:
+        v, why = UNDECIDED, "fewer than three striped points at two torques in 0.3 <= phi <= 0.5"
+    out.append(("The stripe width grows linearly with T~_A and does not depend on phi for 0.3 <= phi <= 0.5", v, why))
+    # 4. larger phi: fewer stripes, narrower gaps
+    pairs = []
+    for t in sorted({c.torque for c in striped_pos}):
+        at = sorted([c for c in striped_pos if c.torque == t], key=lambda c: c.phi)
+        for a, b in zip(at, at[1:]):
+            pairs.append((t, a, b, a.stripe("mode")[0], b.stripe("mode")[0], a.stripe("gap")[0], b.stripe("gap")[0]))
+    if pairs:
+        fewer = [r for r in pairs if r[4] < r[3]]
+        narrower = [r for r in pairs if r[6] < r[5]]
+        v = CONFIRMED if len(fewer) == len(pairs) and len(narrower) == len(pairs) else (
+            REFUTED if not fewer and not narrower else UNDECIDED)
+        why = "; ".join(f"T~_A {t:g}: phi {a.phi:g} -> {b.phi:g}, m* {ma:g} -> {mb:g}, gap {_fmt(ga)} -> {_fmt(gb)} a"
+                        for t, a, b, ma, mb, ga, gb in pairs)
+    else:
+        v, why = UNDECIDED, "no torque with striped points at two phi"
+    out.append(("Larger phi gives fewer stripes and narrower gaps", v, why))
+    # 5. fewer contacts with |T|, |T| lowers eta and eta_rot (more for negative)
+    rows = []
+    for phi in _phis(sh):
+        at = {c.torque: c for c in sh if c.phi == phi}
+        ts = sorted(at)
+        if len(ts) >= 2:
+            lo, hi = min(ts, key=abs), max(ts, key=abs)
+            rows.append((phi, lo, hi, at[lo].z()[0], at[hi].z()[0], at[lo].rheo("eta")[0], at[hi].rheo("eta")[0]))
+    if rows:
+        zdown = [r for r in rows if r[4] < r[3]]
+        etadown = [r for r in rows if r[6] < r[5]]
+        v = CONFIRMED if len(zdown) == len(rows) and len(etadown) == len(rows) else UNDECIDED
+        why = "; ".join(f"phi {phi:g}: T~_A {lo:g} -> {hi:g}: Z {_fmt(z0)} -> {_fmt(z1)}, eta {_fmt(e0)} -> {_fmt(e1)}"
+                        for phi, lo, hi, z0, z1, e0, e1 in rows)
+        neg = [(c, d) for c in sh for d in sh if c.phi == d.phi and c.torque < 0 and d.torque == -c.torque]
+        if neg:
+            more = [(c, d) for c, d in neg if c.rheo("eta")[0] < d.rheo("eta")[0]]
+            why += (f"; negative vs positive at equal |T~_A|: eta lower for the negative torque in {len(more)} of "
+                    f"{len(neg)} pairs")
+        else:
+            why += "; the negative-torque comparison needs T~_A < 0 points"
+            v = UNDECIDED if v == CONFIRMED else v
+    else:
+        v, why = UNDECIDED, "no phi with two torques"
+    out.append(("Active rotors are less in contact; |T~_A| lowers eta and eta_rot, more so for negative torque", v, why))
+    # 6. Psi_1 imperfectly odd in T
+    neg = [(c, d) for c in sh for d in sh if c.phi == d.phi and c.torque < 0 and d.torque == -c.torque]
+    if neg:
+        why = "; ".join(f"phi {c.phi:g}, |T~_A| {d.torque:g}: Psi1(+) {_fmt(*d.rheo('Psi1')[:2])}, "
+                        f"Psi1(-) {_fmt(*c.rheo('Psi1')[:2])}" for c, d in neg)
+        odd = [(c, d) for c, d in neg if d.rheo("Psi1")[0] * c.rheo("Psi1")[0] < 0]
+        v = CONFIRMED if odd and len(odd) == len(neg) else UNDECIDED
+    else:
+        v, why = UNDECIDED, "needs points at T~_A and -T~_A"
+    out.append(("Psi_1 is an imperfectly odd function of T~_A", v, why))
+    # 7. weakening / reversing the torque re-randomizes; planar extension stays random
+    prot = [json.loads(p.read_text()) for p in sorted((data / "protocol").glob("*/summary.json"))]
+    if prot:
+        rnd = [s for s in prot if not (s.get("stripes") or {}).get("striped")]
+        v = CONFIRMED if len(rnd) == len(prot) else REFUTED
+        why = f"{len(rnd)} of {len(prot)} switched runs not striped at their end"
+    else:
+        v, why = UNDECIDED, "the torque-switch protocol has not been run at N = 3000"
+    out.append(("Weakening or reversing the torque re-randomizes a striped state", v, why))
+    ext = [c for c in comb if c.flow != "simple_shear"]
+    if ext:
+        v = CONFIRMED if not any(c.striped for c in ext) else REFUTED
+        why = "; ".join(f"{c.flow} phi {c.phi:g} T~_A {c.torque:g}: {'striped' if c.striped else 'not striped'}" for c in ext)
+    else:
+        v, why = UNDECIDED, "the planar-extension control (phi 0.6, T~_A 60) has not been run"
+    out.append(("In planar extension the rotors stay randomly distributed", v, why))
+    return out
+
+
+# ----------------------------------------------------------------------------------- the page
+
+
+def points_table(comb) -> list[str]:
+    lines = ["| phi | T~_A | flow | seeds | N | strain | striped (votes) | m* | L_s conservation | L_s mode | L_s half level | L_s above mean | L_g (half level) | phi_in | eta | eta_rot | Psi_1 | Z |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for c in comb:
+        votes = c.striped_votes()
+        lines.append("| " + " | ".join([
+            f"{c.phi:g}", f"{c.torque:g}", c.flow + ("" if c.rate > 0 else f" (rate {c.rate:g})"),
+            ",".join(map(str, c.seeds)), str(c.n), f"{c.strain:g}", f"{'yes' if c.striped else 'no'} ({sum(votes)}/{len(votes)})",
+            _fmt(c.stripe("mode")[0]), _fmt(*c.stripe("width_conservation")[:2]), _fmt(*c.stripe("width_mode")[:2]),
+            _fmt(*c.stripe("width")[:2]), _fmt(*c.stripe("width_mean")[:2]), _fmt(*c.stripe("gap")[:2]),
+            _fmt(*c.stripe("phi_in")[:2], nd=2), _fmt(*c.rheo("eta")[:2]), _fmt(*c.rheo("eta_rot")[:2]),
+            _fmt(*c.rheo("Psi1")[:2]), _fmt(*c.z()[:2])]) + " |")
+    return lines
+
+
+def remaining(data) -> list[str]:
+    from run import STAGES, committed  # the driver's own plan
+
+    from activesusp.scene import Scene
+    from activesusp.sweep import parse_grid, points
+
+    base = Scene.load(HERE / "stripes.toml")
+    out = []
+    for stage, (grid_items, fixed) in STAGES.items():
+        scene = base.with_overrides(fixed) if fixed else base
+        todo = [n for n, sc in points(scene, parse_grid(grid_items)) if not committed(stage, n, sc)]
+        if todo:
+            out.append(f"- `{stage}`: {', '.join(todo)} (`python examples/study/run.py --stage {stage} --workers 2`)")
+    return out
+
+
+def build(data: Path, out: Path) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    pts = load_points(data)
+    comb = combine(pts)
+    alpha = theory_alpha()
+    figs = {}
+    figs["width"], fits = figure_width(comb, out, alpha)
+    striped = [c for c in _shear(comb) if c.striped]
+    phi_in = float(np.nanmean([c.stripe("phi_in_mode")[0] for c in striped])) if striped else math.nan
+    if not math.isfinite(phi_in) and striped:
+        phi_in = float(np.nanmean([c.stripe("phi_in")[0] for c in striped]))
+    gaps = [c.stripe("gap")[0] for c in striped]
+    gap = float(np.nanmin(gaps)) if gaps else math.nan
+    fit = fits.get("width_conservation") or fits.get("width")
+    figs["phase"] = figure_phase(comb, out, fit, phi_in, gap)
+    figs["z"] = figure_vs_torque(comb, out, "z_vs_torque", [(lambda c: c.z(), "Z")])
+    figs["rheology"] = figure_vs_torque(comb, out, "rheology_vs_torque", [
+        (lambda c: c.rheo("eta"), r"$\eta/\eta_0$"), (lambda c: c.rheo("eta_rot"), r"$\eta_{rot}/\eta_0$"),
+        (lambda c: c.rheo("Psi1"), r"$\Psi_1/\eta_0$")])
+    figs["counts"] = figure_vs_torque(comb, out, "count_gap_vs_torque", [
+        (lambda c: c.stripe("mode"), r"$N_s = m^*$"), (lambda c: c.stripe("count"), r"$N_s$ (half level)"),
+        (lambda c: c.stripe("gap"), r"$L_g/a$ (half level)")])
+    figs["stationarity"] = figure_stationarity(pts, out)
+    figs["profiles"] = figure_profiles(comb, out)
+    figs["snapshots"] = figure_snapshots(pts, out, data)
+    figs["pair"] = figure_pair(data, out)
+    figs["relax"] = figure_relax(data, out)
+    claims = verdicts(comb, fits, alpha, data)
+    page = render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data)
+    target = out / "reproduction.md"
+    tmp = target.with_suffix(".tmp")
+    tmp.write_text(page)
+    tmp.replace(target)
+    return target
+
+
+def _img(figs, key, what):
+    return f"![{what}]({figs[key]})" if figs.get(key) else f"*Not yet computed: {what}.*"
+
+
+def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
+    n_runs = len(pts)
+    strains = sorted({p.strain for p in pts})
+    L = []
+    L += ["# Reproducing the study at N = 3000", "",
+          "Generated by `python examples/study/report.py` from the committed data in `docs/reproduction/data/`",
+          "(it runs nothing; the data come from `python examples/study/run.py`, which prints its plan with",
+          "`--list` and skips every point already committed). Do not edit by hand: edit report.py.", "",
+          f"{n_runs} runs at N = {', '.join(sorted({str(p.n) for p in pts}))}, strains {', '.join(f'{s:g}' for s in strains)}; "
+          "scene `examples/study/stripes.toml` (the study's contact model: relaxation-time dashpot t_n = 1e-3, springs "
+          "scaled by the mean radius, mu = 1, lubrication delta = 1e-3, the automatic stiffness at 0.1% overlap). "
+          "Steady window: strain >= half the run for the stripe measures and Z, MSER for the rheology "
+          "(`activesusp analyze`); errors are block averages within a run, combined over seeds as report.py's "
+          "docstring says. The stripe verdict is the S(k_y) test of docs/analysis.md; the four width definitions "
+          "are defined there.", ""]
+    L += ["## Verdicts (MODEL.md section 8)", "", "| claim | verdict | evidence |", "|---|---|---|"]
+    for claim, v, why in claims:
+        L.append(f"| {claim} | **{v}** | {why} |")
+    L += ["", "## Stripe width against the torque", "", _img(figs, "width", "L_s against T~_A"), "",
+          "Each panel is one width definition (docs/analysis.md); points are striped points (the S(k_y) verdict "
+          "in most of the window), error bars the seed-combined errors; the line is a weighted linear fit over "
+          "0.3 <= phi <= 0.5 (covariance scaled by the reduced chi^2 where it exceeds 1), the dotted line the "
+          "theory of MODEL.md section 8.", "",
+          "| definition | slope (a per unit T~_A) | intercept (a) | reduced chi^2 | points |", "|---|---|---|---|---|"]
+    for key, label in WIDTHS.items():
+        f = fits.get(key)
+        L.append(f"| {label} | " + (f"{_fmt(f['p'][0], f['err'][0])} | {_fmt(f['p'][1], f['err'][1])} | {f['chi2']:.2g} | {f['n']} |"
+                                    if f else "- | - | - | fewer than 3 striped points |"))
+    L += ["", f"Theory: with this code's pair resistance functions at contact (delta = {alpha['delta']:g}), "
+          f"R^FOmega_L = {alpha['R_FO']:.3f} (6 pi eta0 a^2), R^TOmega_L = {alpha['R_TO']:.3f} (6 pi eta0 a^3), and "
+          f"8 pi eta0 a^3 = 1.333: **alpha = {alpha['alpha']:.2f}** as MODEL.md writes it (R^TOmega_L - 8 pi eta0 a^3), "
+          f"which predicts L_s = {theory_width(alpha['alpha'], 20):.0f} a at T~_A = 20, several times the box's period; "
+          f"with the Stokes term added (the total rotational resistance) alpha = {alpha['alpha_plus']:.2f}, drawn. "
+          "The regularized log factor ln(1/delta) makes alpha depend on delta (both resistances are ~ln(1/delta)).", ""]
+    L += ["Where the definitions disagree: the half-level count is not the S(k_y) mode in some frames (the "
+          "`count_matches_mode` fraction in each summary), and the above-mean runs split bands; the mode and "
+          "conservation widths take N_s = m* and cannot disagree with it. The conservation width is the study's "
+          "own definition (phi L_box = phi_in N_s L_s), so it is the one to compare with the study's numbers.", ""]
+    L += ["## Phase diagram", "", _img(figs, "phase", "phase diagram"), "",
+          f"Filled: striped; open: not; orange edge: seeds disagree. Boundary: the particle-conservation relation "
+          f"L_s = phi L_g / (phi_in - phi) with the fitted width law (conservation width), for the measured phi_in "
+          f"(mean over striped points, above-mean density: {_fmt(phi_in, nd=3)}) and the smallest measured gap "
+          f"({_fmt(gap, nd=3)} a), and for assumed phi_in = 0.7, 0.8, 0.9 with L_g = 2a (the study's appendix).", ""]
+    L += ["## Contacts, rheology, band count against the torque", "", _img(figs, "z", "Z against T~_A"), "",
+          _img(figs, "rheology", "eta, eta_rot, Psi_1 against T~_A"), "",
+          _img(figs, "counts", "N_s and L_g against T~_A"), "",
+          "lambda_odd and lambda_even against the torque density need the runs at -gammadot "
+          "(`activesusp oddeven`); " + ("they are in data/reverse." if (data / "reverse").is_dir()
+                                         else "*not yet run at N = 3000*."), ""]
+    L += ["## Stationarity of every point", "", _img(figs, "stationarity", "S(k*_y) and the width against strain"), "",
+          "Points committed before the per-frame series were saved (the first width-fit points, seed 1) have their "
+          "window averages only: their onset strain and striped fraction are in the table.", ""]
+    L += ["## Profiles at phi = 0.5", "", _img(figs, "profiles", "U_x(y), phi(y), spin profiles at phi 0.5"), ""]
+    L += ["## Snapshots", "", _img(figs, "snapshots", "snapshots coloured by Omega_z / Omega_0"), ""]
+    L += ["## The pair experiment", "", _img(figs, "pair", "relative trajectories of a pair"), "",
+          "`activesusp pair --torques 0 20 60 110 -20 -60 -o docs/reproduction/data/pair`: two rotors in shear, "
+          "initial y offset of one radius, A upstream at 6 a.", ""]
+    L += ["## Relaxation of a thick stripe after the torque is weakened", "",
+          _img(figs, "relax", "width after a sudden weakening of the torque"), ""]
+    L += ["## Every point", ""] + points_table(comb) + [""]
+    L += ["## Not yet run", "", "Continue with the driver (it resumes and skips what is committed):", ""]
+    L += remaining(data) or ["- nothing: every stage of run.py is committed"]
+    L += ["- protocol runs (torque switched to 0 and to -60 from a striped phi 0.6 state), the planar-extension "
+          "control at phi 0.6, T~_A = 60, the relaxation runs and the -gammadot runs where the sections above say "
+          "*not yet*.", ""]
+    return "\n".join(L) + "\n"
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--data", default=str(DATA))
+    p.add_argument("--out", default=str(ROOT / "docs"),
+                   help="OUT/reproduction.md and OUT/reproduction/figures/ (default: docs)")
+    args = p.parse_args(argv)
+    target = build(Path(args.data), Path(args.out))
+    print(f"-> {target}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
