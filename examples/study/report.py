@@ -41,7 +41,11 @@ WIDTHS = {"width_conservation": "conservation (the study's: phi L = phi_in N_s L
           "width_mode": "mode (length above the mean / m*)",
           "width": "half level (runs above (max + min)/2)",
           "width_mean": "above the mean (runs)"}
-STEADY_STAGES = ("width_fit", "width_more", "width_seed2", "signs", "phase_06", "phase_07", "long")
+#: S(k*_y) may change by this fraction across the stripe window (second half over first) and the
+#: point still count as fully developed; a steady band signal fluctuates by ~10-20% (block errors)
+TREND_MAX = 0.3
+STEADY_STAGES = ("width_fit", "width_more", "width_seed2", "signs", "phase_06", "phase_07", "long", "reverse",
+                 "extension")
 
 
 # ----------------------------------------------------------------------------------- data
@@ -122,6 +126,18 @@ class Combined:
     @property
     def strain(self):
         return min(p.strain for p in self.runs)
+
+    def trend(self):
+        """The largest growth of S(k*_y) across the stripe window over the seeds (NaN: not saved)."""
+        t = [p.stripes.get("s_y_trend") for p in self.runs]
+        t = [x for x in t if x is not None and math.isfinite(x)]
+        return max(t) if t else math.nan
+
+    @property
+    def stationary(self):
+        """False where the band signal still grows across the window (trend > TREND_MAX)."""
+        t = self.trend()
+        return not (math.isfinite(t) and t > TREND_MAX)
 
     def striped_votes(self):
         return [bool(p.stripes.get("striped")) for p in self.runs]
@@ -228,7 +244,7 @@ def fit_width(comb, key, phi_range=(0.3, 0.5)):
     from activesusp.plot.figures import linear_fit
 
     rows = [(c.torque, *c.stripe(key)[:2]) for c in _shear(comb)
-            if phi_range[0] - 1e-9 <= c.phi <= phi_range[1] + 1e-9 and c.torque > 0 and c.striped]
+            if phi_range[0] - 1e-9 <= c.phi <= phi_range[1] + 1e-9 and c.torque > 0 and c.striped and c.stationary]
     rows = [r for r in rows if math.isfinite(r[1])]
     if len(rows) < 3 or len({r[0] for r in rows}) < 2:
         return None
@@ -250,9 +266,16 @@ def figure_width(comb, out, alpha):
             rows = [(c.torque, *c.stripe(key)[:2], c.striped, len(c.runs)) for c in _shear(comb)
                     if c.phi == phi and c.torque > 0]
             rows = [r for r in rows if r[3] and math.isfinite(r[1])]
+            still = {c.torque for c in _shear(comb) if c.phi == phi and not c.stationary}
             if rows:
                 t, w, e, _, ns = zip(*rows)
-                ax.errorbar(t, w, yerr=e, fmt="os^vD"[k % 5], color=f"C{k}", capsize=2, label=rf"$\phi = {phi:g}$")
+                steady = [i for i, x in enumerate(t) if x not in still]
+                grow = [i for i, x in enumerate(t) if x in still]
+                ax.errorbar([t[i] for i in steady], [w[i] for i in steady], yerr=[e[i] for i in steady],
+                            fmt="os^vD"[k % 5], color=f"C{k}", capsize=2, label=rf"$\phi = {phi:g}$")
+                if grow:
+                    ax.errorbar([t[i] for i in grow], [w[i] for i in grow], yerr=[e[i] for i in grow], fmt="os^vD"[k % 5],
+                                color=f"C{k}", mfc="none", capsize=2, label=rf"$\phi = {phi:g}$, still developing (not fitted)")
         f = fit_width(comb, key)
         fits[key] = f
         tt = np.linspace(0, 115, 50)
@@ -324,7 +347,7 @@ def figure_stationarity(points, out):
     with_series = [(p, s) for p, s in with_series if s is not None]
     if not with_series:
         return None
-    fig, axs = _fig(11, 6, 2, 1, sharex=True)
+    fig, axs = _fig(11, 6, 1, 2, sharex=True)
     for k, (p, s) in enumerate(with_series):
         lab = rf"{p.stage}: $\phi={p.phi:g}$, $\tilde T_A={p.torque:g}$, seed {p.seed}"
         axs[0, 0].semilogy(s["strain"], np.maximum(s["s_y"], 1e-2), "-", lw=0.8, color=f"C{k % 10}", label=lab)
@@ -446,6 +469,42 @@ def figure_relax(data, out):
     ax.set_ylabel(r"mode width $L_s/a$")
     ax.legend(frameon=False, fontsize=7)
     return _save(fig, out, "relaxation")
+
+
+def odd_even_rows(comb):
+    """lambda_odd = (Psi_1(+) - Psi_1(-))/4, lambda_even = (Psi_1(+) + Psi_1(-))/4 (MODEL.md
+    section 6) for each (phi, T~_A) run at both signs of gammadot, against
+    Gamma~ = gammadot / (|T_A| / 6 pi eta0 a^3) = 1 / |T~_A| (T~_A in units of 6 pi eta0 a^3 |gammadot|)."""
+    rows = []
+    for c in comb:
+        if c.flow != "simple_shear" or c.rate <= 0 or c.torque == 0:
+            continue
+        for d in comb:
+            if d.flow == c.flow and d.rate < 0 and d.phi == c.phi and d.torque == c.torque:
+                (pp, pe, _), (pm, me, _) = c.rheo("Psi1"), d.rheo("Psi1")
+                err = 0.25 * math.hypot(pe, me)
+                rows.append((c.phi, c.torque, 1.0 / abs(c.torque), (pp - pm) / 4, err, (pp + pm) / 4, err))
+    return rows
+
+
+def figure_odd_even(comb, out):
+    rows = odd_even_rows(comb)
+    if not rows:
+        return None
+    fig, axs = _fig(6.5, 4)
+    ax = axs[0, 0]
+    for k, phi in enumerate(sorted({r[0] for r in rows})):
+        sub = sorted(r for r in rows if r[0] == phi)
+        g = [r[2] for r in sub]
+        ax.errorbar(g, [r[3] for r in sub], yerr=[r[4] for r in sub], fmt="o-", color=f"C{k}", capsize=2,
+                    label=rf"$\lambda_{{odd}}$, $\phi={phi:g}$")
+        ax.errorbar(g, [r[5] for r in sub], yerr=[r[6] for r in sub], fmt="s--", color=f"C{k}", capsize=2,
+                    mfc="none", label=rf"$\lambda_{{even}}$, $\phi={phi:g}$")
+    ax.axhline(0, color="0.8", lw=0.8)
+    ax.set_xlabel(r"$	ilde\Gamma = \dot\gamma / (|T_A| / 6\pi\eta_0 a^3) = 1/|	ilde T_A|$")
+    ax.set_ylabel(r"$\lambda / \eta_0$")
+    ax.legend(frameon=False, fontsize=7)
+    return _save(fig, out, "odd_even")
 
 
 # ----------------------------------------------------------------------------------- verdicts
@@ -599,14 +658,17 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
 
 
 def points_table(comb) -> list[str]:
-    lines = ["| phi | T~_A | flow | seeds | N | strain | striped (votes) | m* | L_s conservation | L_s mode | L_s half level | L_s above mean | L_g (half level) | phi_in | eta | eta_rot | Psi_1 | Z |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| phi | T~_A | flow | seeds | N | strain | striped (votes; fraction of the window) | S(k*_y) trend across the window | onset strain | m* | half-level count = m* (fraction of frames) | L_s conservation | L_s mode | L_s half level | L_s above mean | L_g (half level) | phi_in | eta | eta_rot | Psi_1 | Z |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in comb:
         votes = c.striped_votes()
         lines.append("| " + " | ".join([
             f"{c.phi:g}", f"{c.torque:g}", c.flow + ("" if c.rate > 0 else f" (rate {c.rate:g})"),
-            ",".join(map(str, c.seeds)), str(c.n), f"{c.strain:g}", f"{'yes' if c.striped else 'no'} ({sum(votes)}/{len(votes)})",
-            _fmt(c.stripe("mode")[0]), _fmt(*c.stripe("width_conservation")[:2]), _fmt(*c.stripe("width_mode")[:2]),
+            ",".join(map(str, c.seeds)), str(c.n), f"{c.strain:g}",
+            f"{'yes' if c.striped else 'no'} ({sum(votes)}/{len(votes)}; {_fmt(c.stripe('striped_fraction', False)[0], nd=2)})",
+            (_fmt(c.trend(), nd=2) + ("" if c.stationary else " (developing)")) if math.isfinite(c.trend()) else "not saved",
+            ", ".join(_fmt(p.stripes.get("onset")) if p.stripes.get("onset_reached") else "not reached" for p in c.runs),
+            _fmt(c.stripe("mode")[0]), _fmt(c.stripe("count_matches_mode")[0], nd=2), _fmt(*c.stripe("width_conservation")[:2]), _fmt(*c.stripe("width_mode")[:2]),
             _fmt(*c.stripe("width")[:2]), _fmt(*c.stripe("width_mean")[:2]), _fmt(*c.stripe("gap")[:2]),
             _fmt(*c.stripe("phi_in")[:2], nd=2), _fmt(*c.rheo("eta")[:2]), _fmt(*c.rheo("eta_rot")[:2]),
             _fmt(*c.rheo("Psi1")[:2]), _fmt(*c.z()[:2])]) + " |")
@@ -621,11 +683,13 @@ def remaining(data) -> list[str]:
 
     base = Scene.load(HERE / "stripes.toml")
     out = []
-    for stage, (grid_items, fixed) in STAGES.items():
+    for stage, (grid_items, fixed, *source) in STAGES.items():
         scene = base.with_overrides(fixed) if fixed else base
         todo = [n for n, sc in points(scene, parse_grid(grid_items)) if not committed(stage, n, sc)]
         if todo:
-            out.append(f"- `{stage}`: {', '.join(todo)} (`python examples/study/run.py --stage {stage} --workers 2`)")
+            after = (f", from the final state of {source[0][0]}/{source[0][1]}: run in the session that runs "
+                     f"{source[0][0]}, e.g. `--stage {source[0][0]} {stage}`") if source else ""
+            out.append(f"- `{stage}`: {', '.join(todo)} (`python examples/study/run.py --stage {stage} --workers 2`{after})")
     return out
 
 
@@ -637,9 +701,12 @@ def build(data: Path, out: Path) -> Path:
     figs = {}
     figs["width"], fits = figure_width(comb, out, alpha)
     striped = [c for c in _shear(comb) if c.striped]
-    phi_in = float(np.nanmean([c.stripe("phi_in_mode")[0] for c in striped])) if striped else math.nan
-    if not math.isfinite(phi_in) and striped:
-        phi_in = float(np.nanmean([c.stripe("phi_in")[0] for c in striped]))
+    phi_in = math.nan
+    for key in ("phi_in_mode", "phi_in"):  # the above-mean density where measured, else the half level's
+        vals = [v for v in (c.stripe(key)[0] for c in striped) if math.isfinite(v)]
+        if vals:
+            phi_in = float(np.mean(vals))
+            break
     gaps = [c.stripe("gap")[0] for c in striped]
     gap = float(np.nanmin(gaps)) if gaps else math.nan
     fit = fits.get("width_conservation") or fits.get("width")
@@ -651,6 +718,7 @@ def build(data: Path, out: Path) -> Path:
     figs["counts"] = figure_vs_torque(comb, out, "count_gap_vs_torque", [
         (lambda c: c.stripe("mode"), r"$N_s = m^*$"), (lambda c: c.stripe("count"), r"$N_s$ (half level)"),
         (lambda c: c.stripe("gap"), r"$L_g/a$ (half level)")])
+    figs["odd_even"] = figure_odd_even(comb, out)
     figs["stationarity"] = figure_stationarity(pts, out)
     figs["profiles"] = figure_profiles(comb, out)
     figs["snapshots"] = figure_snapshots(pts, out, data)
@@ -680,8 +748,10 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
           f"{n_runs} runs at N = {', '.join(sorted({str(p.n) for p in pts}))}, strains {', '.join(f'{s:g}' for s in strains)}; "
           "scene `examples/study/stripes.toml` (the study's contact model: relaxation-time dashpot t_n = 1e-3, springs "
           "scaled by the mean radius, mu = 1, lubrication delta = 1e-3, the automatic stiffness at 0.1% overlap). "
-          "Steady window: strain >= half the run for the stripe measures and Z, MSER for the rheology "
-          "(`activesusp analyze`); errors are block averages within a run, combined over seeds as report.py's "
+          "Steady windows (`activesusp analyze`): MSER for the rheology and Z; for the stripe measures MSER on "
+          "log S(k*_y), never before the rheology's and at most the second half of the run. A point is fully "
+          f"developed when S(k*_y) changes by less than {TREND_MAX:.0%} across its window (the trend column); "
+          "points still developing are drawn open and left out of the fits; errors are block averages within a run, combined over seeds as report.py's "
           "docstring says. The stripe verdict is the S(k_y) test of docs/analysis.md; the four width definitions "
           "are defined there.", ""]
     L += ["## Verdicts (MODEL.md section 8)", "", "| claim | verdict | evidence |", "|---|---|---|"]
@@ -715,9 +785,11 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
     L += ["## Contacts, rheology, band count against the torque", "", _img(figs, "z", "Z against T~_A"), "",
           _img(figs, "rheology", "eta, eta_rot, Psi_1 against T~_A"), "",
           _img(figs, "counts", "N_s and L_g against T~_A"), "",
-          "lambda_odd and lambda_even against the torque density need the runs at -gammadot "
-          "(`activesusp oddeven`); " + ("they are in data/reverse." if (data / "reverse").is_dir()
-                                         else "*not yet run at N = 3000*."), ""]
+          _img(figs, "odd_even", "lambda_odd and lambda_even against Gamma~ (runs at +-gammadot, stage reverse)"), ""]
+    rows = odd_even_rows(comb)
+    if rows:
+        L += ["| phi | T~_A | Gamma~ | lambda_odd | lambda_even |", "|---|---|---|---|---|"]
+        L += [f"| {r[0]:g} | {r[1]:g} | {r[2]:.3g} | {_fmt(r[3], r[4])} | {_fmt(r[5], r[6])} |" for r in rows] + [""]
     L += ["## Stationarity of every point", "", _img(figs, "stationarity", "S(k*_y) and the width against strain"), "",
           "Points committed before the per-frame series were saved (the first width-fit points, seed 1) have their "
           "window averages only: their onset strain and striped fraction are in the table.", ""]
@@ -731,9 +803,7 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
     L += ["## Every point", ""] + points_table(comb) + [""]
     L += ["## Not yet run", "", "Continue with the driver (it resumes and skips what is committed):", ""]
     L += remaining(data) or ["- nothing: every stage of run.py is committed"]
-    L += ["- protocol runs (torque switched to 0 and to -60 from a striped phi 0.6 state), the planar-extension "
-          "control at phi 0.6, T~_A = 60, the relaxation runs and the -gammadot runs where the sections above say "
-          "*not yet*.", ""]
+    L += [""]
     return "\n".join(L) + "\n"
 
 

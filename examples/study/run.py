@@ -9,7 +9,13 @@ Stages, highest value first (the issue's budget note): ``width_fit`` (the stripe
 T~_A at phi 0.4 and 0.5, the points of the linear fit), ``width_more`` (phi 0.3),
 ``width_seed2`` (the fit points' second seeds), ``signs`` (T~_A = 0 and < 0 at phi 0.5, where
 the study finds no stripes), ``phase_06`` and ``phase_07`` (the phase boundary at phi 0.6, 0.7,
-T~_A 20-110), ``long`` (phi 0.4 at T~_A 40-80 to strain 200: their onset is late).
+T~_A 20-110), ``long`` (phi 0.4 at T~_A 40-80 to strain 200: their onset is late), ``long_03`` (phi 0.3 to
+strain 300: at strain 100 the band signal still grows),
+``reverse`` (phi 0.5 at -gammadot: lambda_odd and lambda_even), ``relax`` (the thick stripes of
+phi 0.5, T~_A = 80 with the torque suddenly weakened to 20, 40, 60), ``protocol`` (the striped
+phi 0.6, T~_A = 60 state with the torque switched to 0 and -60), ``extension`` (the
+planar-extension control at phi 0.6, T~_A = 60). The protocol stages start from the final state
+of their source point's run directory, so they run in the session that ran the source.
 A point whose results are committed (docs/reproduction/data/<stage>/<point>/summary.json at the
 scene's strain) is "saved" and never run again, whatever the run directories hold. Every point is examples/study/stripes.toml (N = 3000, the study's
 contact model, strain 100) with its overrides, run by the resumable study driver
@@ -40,7 +46,15 @@ STAGES = {
     "signs": (["interactions.active_torque.torque=0,-20,-60", "system.phi=0.5"], []),
     "phase_06": (["interactions.active_torque.torque=60,20,110", "system.phi=0.6"], []),
     "long": (["interactions.active_torque.torque=40,60,80", "system.phi=0.4"], ["run.strain=200"]),
+    "long_03": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.3"], ["run.strain=300"]),
     "phase_07": (["interactions.active_torque.torque=20,60,110", "system.phi=0.7"], []),
+    # lambda_odd, lambda_even: the same points at -gammadot (MODEL.md section 6)
+    "reverse": (["interactions.active_torque.torque=20,60", "system.phi=0.5"], ["flow.rate=-1"]),
+    # protocols from a finished point's final state (system.initial = its run directory)
+    "relax": (["interactions.active_torque.torque=20,40,60"], ["run.strain=30"], ("width_seed2", "torque=80_phi=0.5")),
+    "protocol": (["interactions.active_torque.torque=0,-60"], ["run.strain=30"], ("phase_06", "torque=60_phi=0.6")),
+    "extension": (["interactions.active_torque.torque=60", "system.phi=0.6"], ["flow.kind=planar_extension",
+                                                                              "run.strain=60"]),
 }
 DATA = HERE.parent.parent / "docs" / "reproduction" / "data"
 
@@ -70,9 +84,17 @@ def main(argv=None):
     stages = list(STAGES) if args.list else args.stage
     total = 0.0
     for stage in stages:
-        grid_items, fixed = STAGES[stage]
-        scene = base.with_overrides(fixed) if fixed else base
+        grid_items, fixed, *source = STAGES[stage]
         runs = Path(args.runs or "runs/study") / stage
+        if source:  # a protocol: starts from another stage's finished point
+            src = runs.parent / source[0][0] / source[0][1]
+            done = (src / "summary.json").is_file() and '"status": "completed"' in (src / "summary.json").read_text()
+            if not (done and (src / "checkpoint.npz").is_file()):
+                print(f"== {stage}: waits for {source[0][0]}/{source[0][1]} (its run directory {src} "
+                      "holds no completed run yet: run that stage first, in the same session)")
+                continue
+            fixed = fixed + [f"system.initial={src.resolve()}"]
+        scene = base.with_overrides(fixed) if fixed else base
         grid = parse_grid(grid_items)
         rows = list_points(scene, grid, runs)
         for r in rows:

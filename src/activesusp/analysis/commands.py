@@ -71,7 +71,12 @@ def microstructure(frames, start: float | None = None) -> dict:
         start = 0.5 * frames[-1].strain
     window = [f for f in frames if f.strain >= start - 1e-9]
     series = stripe_series(frames)
-    st = steady_stripes(series, start)
+    # the stripes have their own transient, often longer than the rheology's: their window
+    # starts where log S(k*_y) is steady by the same MSER rule (at most the second half), and
+    # never before the rheology's; a band signal still growing there is reported as a trend
+    s_start, trend = stripe_window(series, start)
+    st = steady_stripes(series, s_start)
+    stripe_frames = [f for f in frames if f.strain >= s_start - 1e-9]
     onset = stripe_onset(series)
     stripes = {"striped": st["striped"], "count": st["count"], "count_err": st["count_err"],
                "width": st["width"], "width_err": st["width_err"], "gap": st["gap"],
@@ -86,7 +91,8 @@ def microstructure(frames, start: float | None = None) -> dict:
                "contrast": st["contrast"], "contrast_err": st["contrast_err"],
                "onset": onset["onset"], "onset_reached": onset["onset_reached"],
                "first_striped": onset["first_striped"], "growth_rate": onset["growth_rate"],
-               "growth_rate_err": onset["growth_rate_err"], "growth_window": list(onset["growth_window"])}
+               "growth_rate_err": onset["growth_rate_err"], "growth_window": list(onset["growth_window"]),
+               "window_start": s_start, "s_y_trend": trend}
     z = [Contacts().compute(f).Z for f in window]
     hx, hx_in = Hexatic(), []
     psi = []
@@ -98,12 +104,33 @@ def microstructure(frames, start: float | None = None) -> dict:
     zm, ze, _ = block_average(z)
     pm, pe, _ = block_average(psi)
     pim, pie, _ = block_average(hx_in)
-    spin = edge_interior_spin(window)
+    spin = edge_interior_spin(stripe_frames)
     micro = {"start": float(start), "frames": len(window), "psi6": pm, "psi6_err": pe,
              "psi6_local_in_stripes": pim, "psi6_local_in_stripes_err": pie,
              "spin_edge": spin["edge"], "spin_edge_err": spin["edge_err"],
              "spin_interior": spin["interior"], "spin_interior_err": spin["interior_err"]}
     return {"stripes": stripes, "Z": zm, "Z_err": ze, "microstructure": micro}
+
+
+def stripe_window(series: dict, start: float) -> tuple[float, float]:
+    """``(window_start, trend)`` of the stripe measures: the MSER start of log10 S(k*_y)
+    (:func:`~activesusp.analysis.averaging.steady_start`, at most the second half of the run),
+    not before ``start``; ``trend`` = (mean of S over the window's second half) / (mean over its
+    first half) - 1, which a steady band signal keeps within its noise (a few 10%) and a growing one
+    does not."""
+    from .averaging import steady_start
+
+    strain = np.asarray(series["strain"], float)
+    sy = np.log10(np.maximum(np.asarray(series["s_y"], float), 1e-3))
+    s0 = steady_start(strain, sy) if strain.size >= 4 else start
+    s0 = float(max(start, s0 if math.isfinite(s0) else start))
+    w = strain >= s0 - 1e-9
+    ys = np.asarray(series["s_y"], float)[w]
+    if ys.size < 4:
+        return s0, math.nan
+    h = ys.size // 2
+    first, second = ys[:h].mean(), ys[h:].mean()
+    return s0, float(second / first - 1.0) if first > 0 else math.nan
 
 
 def merge_summary(directory, results: dict) -> dict:
