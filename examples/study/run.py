@@ -33,6 +33,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+from report import main as report_main  # noqa: E402
 from save_results import main as save_results  # noqa: E402
 
 from activesusp.scene import Scene  # noqa: E402
@@ -116,6 +117,7 @@ def main(argv=None):
         def saved(done, n, name, status, runs=runs, stage=stage):
             print(f"[{done}/{n}] {name}: {status}", flush=True)
             save_results([str(runs), "--name", stage])
+            report_main([])  # docs/reproduction.md always matches the committed data
 
         sweep(scene, grid, runs, workers=args.workers, analyze=True, index=todo, progress=saved)
     if args.list:

@@ -1,0 +1,113 @@
+"""The study's report builds from the committed data alone (issue 16: CI checks that the report
+builds, not that the science holds), and the pieces it computes are right on exact inputs:
+the seed combination, the odd/even split, the theory's alpha from the resistance functions."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+STUDY = ROOT / "examples" / "study"
+
+
+def _module(name):
+    sys.path.insert(0, str(STUDY))
+    try:
+        spec = importlib.util.spec_from_file_location(f"study_{name}", STUDY / f"{name}.py")
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = mod  # dataclasses look their module up
+        spec.loader.exec_module(mod)
+        return mod
+    finally:
+        sys.path.remove(str(STUDY))
+
+
+@pytest.fixture(scope="module")
+def report():
+    return _module("report")
+
+
+def test_the_report_builds_from_the_committed_data(report, tmp_path):
+    before = {p: p.stat().st_mtime_ns for p in report.DATA.rglob("*") if p.is_file()}
+    target = report.build(report.DATA, tmp_path)
+    text = target.read_text()
+    # a verdict for every claim of MODEL.md section 8, each one of the three words
+    rows = [ln for ln in text.splitlines() if ln.startswith("| ") and "**" in ln]
+    assert len(rows) >= 8
+    for ln in rows:
+        assert any(f"**{v}**" in ln for v in (report.CONFIRMED, report.REFUTED, report.UNDECIDED))
+    # every image the page links exists
+    for ln in text.splitlines():
+        if ln.startswith("!["):
+            assert (tmp_path / ln[ln.rindex("(") + 1:-1]).is_file(), ln
+    assert "## Not yet run" in text
+    # it ran nothing and wrote nothing into the data: every committed file is as it was
+    assert {p: p.stat().st_mtime_ns for p in report.DATA.rglob("*") if p.is_file()} == before
+
+
+def test_the_committed_page_is_the_one_the_report_builds(report, tmp_path):
+    """docs/reproduction.md is generated; a hand edit or a stale page fails here."""
+    built = report.build(report.DATA, tmp_path).read_text()
+    assert (ROOT / "docs" / "reproduction.md").read_text() == built
+
+
+def _point(report, tmp_path, seed, width, err, striped=True, trend=0.0, psi1=1.0, rate=1.0, torque=20.0):
+    summ = {"status": "completed", "phi": 0.5, "seed": seed, "n": 3000, "strain": 100.0,
+            "scene": {"flow": {"kind": "simple_shear", "rate": rate},
+                      "interactions": {"active_torque": {"torque": torque}}},
+            "stripes": {"striped": striped, "width": width, "width_err": err, "s_y_trend": trend},
+            "rheology": {"Psi1": {"mean": psi1, "err": 0.1}}}
+    d = tmp_path / f"s{seed}_{rate}"
+    d.mkdir()
+    (d / "summary.json").write_text(json.dumps(summ))
+    return report.Point("x", d.name, d, summ, torque, 0.5, seed, 3000, 100.0, "simple_shear", rate)
+
+
+def test_seeds_combine_to_the_mean_with_the_larger_of_the_two_errors(report, tmp_path):
+    a, b = _point(report, tmp_path, 1, 10.0, 0.1), _point(report, tmp_path, 2, 12.0, 0.1)
+    (c,) = report.combine([a, b])
+    m, e, n = c.stripe("width")
+    assert (m, n) == (11.0, 2)
+    assert e == pytest.approx(np.std([10.0, 12.0], ddof=1) / math.sqrt(2))  # 1.0 > 0.1 / sqrt 2
+    a2, b2 = _point(report, tmp_path, 3, 10.0, 3.0), _point(report, tmp_path, 4, 10.5, 3.0)
+    (c2,) = report.combine([a2, b2])
+    assert c2.stripe("width")[1] == pytest.approx(3.0 / math.sqrt(2))  # the in-run errors dominate
+
+
+def test_a_point_still_developing_is_not_stationary(report, tmp_path):
+    (c,) = report.combine([_point(report, tmp_path, 1, 10.0, 0.1, trend=0.85)])
+    assert not c.stationary
+    (c,) = report.combine([_point(report, tmp_path, 2, 10.0, 0.1, trend=0.1)])
+    assert c.stationary
+
+
+def test_odd_and_even_parts_of_psi1(report, tmp_path):
+    """MODEL.md section 6: lambda_odd = (Psi1(+) - Psi1(-))/4, lambda_even = (Psi1(+) + Psi1(-))/4."""
+    plus = _point(report, tmp_path, 1, 10.0, 0.1, psi1=-3.0, rate=1.0)
+    minus = _point(report, tmp_path, 1, 10.0, 0.1, psi1=1.0, rate=-1.0)
+    rows = report.odd_even_rows(report.combine([plus, minus]))
+    assert len(rows) == 1
+    phi, t, gamma, lo, lo_err, le, le_err = rows[0]
+    assert (lo, le, gamma) == (-1.0, -0.5, 1 / 20.0)
+    assert lo_err == pytest.approx(0.25 * math.hypot(0.1, 0.1))
+
+
+def test_alpha_from_the_leading_resistance_terms(report):
+    """Equal spheres at contact, log factor L = ln(1/delta): R^FOmega = (1/6) L (6 pi eta0 a^2),
+    R^TOmega = (4/15) L (6 pi eta0 a^3) (Jeffrey & Onishi's Y^B_11, Y^C_11 leading terms),
+    8 pi eta0 a^3 = 4/3 in these units."""
+    delta = 1e-3
+    L = math.log(1 / delta)
+    al = report.theory_alpha(delta)
+    assert al["R_FO"] == pytest.approx(L / 6)
+    assert al["R_TO"] == pytest.approx(4 * L / 15)
+    assert al["alpha"] == pytest.approx(2 * (L / 6) / (4 * L / 15 - 4 / 3))
+    assert al["alpha_plus"] == pytest.approx(2 * (L / 6) / (4 * L / 15 + 4 / 3))
+    assert report.theory_width(al["alpha"], 0.0) == pytest.approx(2 * (1 - al["alpha"] / 3))
