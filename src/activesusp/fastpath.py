@@ -224,7 +224,7 @@ class FusedContactSteps:
             K.ListReference(nl.reference_positions, nl.reference_cell_inverse, float(nl.cutoff + nl.skin),
                             float(nl.skin)),
             K.StepControl(float(integ.dt or 0.0), float(integ.max_displacement), float(integ.dt_min),
-                          float(integ.dt_max), float(sim.max_overlap)),
+                          float(integ.dt_max), float(sim.max_overlap), bool(integ.slip_bound)),
             K.Clock(clock, step, float(strain_target), float(time_target), float(clock_due), self.quiescent,
                     int(max_steps)),
             K.Report(prev_pos, prev_h, prev_clock, out, out_f), law, fac)

@@ -14,8 +14,8 @@ Step size: fixed ``dt``, or adaptive: ``dt = max_displacement / v_max`` where ``
 largest relative speed that changes the geometry the forces depend on: the disturbance
 speed of the particles ``|Delta_U|``, the largest contact slip speed the interactions
 report (the rate of change of tangential stretches; a freely spinning rotor needs no
-small step), and, when pair interactions are present, the affine speed ``||L|| a_max``
-across a pair,
+small step; left out with ``slip_bound = False``), and, when pair interactions are present,
+the affine speed ``||L|| a_max`` across a pair,
 clipped to ``[dt_min, dt_max]``. Where drag alone resists the relative motion of contacts
 (no pair resistance in the scene) the step also keeps ``lambda dt <= 1.5`` for the fastest
 spring relaxation rate ``lambda`` the interactions report (``max_relaxation_rate``; contact
@@ -69,6 +69,10 @@ class IntegratorSpec:
     max_displacement : largest relative displacement per step for the adaptive step, in a
     dt_min, dt_max : bounds on the adaptive step; a step that would fall below ``dt_min`` stops
         the run (the motion is too fast to resolve: see the message)
+    slip_bound : whether the adaptive step also resolves the contacts' slip speed (the rate of
+        change of the tangential stretches) with ``max_displacement``; False bounds only the
+        particles' own motion and, through ``max_relaxation_rate``, the springs' stability
+        (benchmarks/work_precision/slip_bound.md measures both)
     """
 
     integrator: str = attrs.field(default="pc", validator=attrs.validators.in_(("euler", "pc")))
@@ -76,6 +80,7 @@ class IntegratorSpec:
     max_displacement: float = attrs.field(default=1e-2, validator=_positive_or_none)
     dt_min: float = attrs.field(default=1e-8, validator=_positive_or_none)
     dt_max: float = attrs.field(default=0.05, validator=_positive_or_none)
+    slip_bound: bool = attrs.field(default=True, validator=attrs.validators.instance_of(bool))
 
     def __attrs_post_init__(self):
         if self.dt_min > self.dt_max:

@@ -95,6 +95,7 @@ class RunSpec:
     max_displacement: float = 1e-2
     dt_min: float = 1e-8
     dt_max: float = 0.05
+    slip_bound: bool = True
     solver: str = attrs.field(default="auto", validator=attrs.validators.in_(("auto", "diagonal", "direct", "cg")))
     skin: float | None = attrs.field(default=None, validator=attrs.validators.optional(_pos))
     max_overlap: float = attrs.field(default=0.1, validator=_pos)
@@ -112,7 +113,7 @@ class RunSpec:
 
     def integrator_spec(self) -> IntegratorSpec:
         return IntegratorSpec(integrator=self.integrator, dt=self.dt, max_displacement=self.max_displacement,
-                              dt_min=self.dt_min, dt_max=self.dt_max)
+                              dt_min=self.dt_min, dt_max=self.dt_max, slip_bound=self.slip_bound)
 
 
 @attrs.frozen
@@ -217,6 +218,7 @@ class Scene:
             "run": {k: v for k, v in {"strain": strain if strain is not None else float(st.strain) or None,
                                       "integrator": sim.integrator.integrator, "dt": sim.integrator.dt,
                                       "max_displacement": sim.integrator.max_displacement,
+                                      "slip_bound": sim.integrator.slip_bound,
                                       "skin": sim.skin}.items() if v is not None},
         }
         if len(radii) > 1:

@@ -35,8 +35,9 @@ class Stepper:
     def _speed(self, ctx, delta) -> float:
         """The relative speed the step must resolve (see integrate.py)."""
         v = translation_speed(delta)
-        for inter in self.sim.interactions:
-            v = max(v, inter.max_slip_speed(ctx, delta))
+        if self.sim.integrator.slip_bound:
+            for inter in self.sim.interactions:
+                v = max(v, inter.max_slip_speed(ctx, delta))
         if self.sim.pairwise:
             v += _norm2(ctx.L) * float(ctx.radius.max())
         return v

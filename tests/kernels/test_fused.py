@@ -95,7 +95,10 @@ LUBRICATED = {
                                                        radii=[1.0, 1.4], torque=-60.0),
     "lubricated, dense phi=0.7": dict(contact="frictional_contact", mu=1.0, lubrication={}, phi=0.7),
     "the study's dashpot without lubrication": dict(contact="frictional_contact", mu=1.0, **STUDY),
+    "lubricated, the study's model, no slip bound": dict(contact="frictional_contact", mu=1.0, lubrication={},
+                                                         run={"slip_bound": False}, **STUDY),
 }
+CASES["friction mu=0.3, no slip bound"] = dict(contact="frictional_contact", mu=0.3, run={"slip_bound": False})
 CASES.update(LUBRICATED)
 COVERED_WITHOUT_JIT = "lubricated, the study's contact model"
 
@@ -286,3 +289,24 @@ def test_a_changed_integrator_takes_the_generic_step():
     sim.integrator = IntegratorSpec(integrator="euler")
     sim.run(steps=20)
     assert sim.fast_path.steps == 0
+
+
+@pytest.mark.parametrize("lubrication", [None, pytest.param({}, marks=slow_without_jit)])
+def test_the_slip_bound_only_shortens_steps_and_both_paths_drop_it_alike(lubrication):
+    """run.slip_bound = false leaves out the contacts' slip speed from the step's speed, so each
+    step is at least as long as with it (the same state, the same other bounds) and over a window
+    where contacts slide the run takes fewer steps; the compiled and generic steps agree."""
+    kw = dict(contact="frictional_contact", mu=1.0, phi=0.6, lubrication=lubrication)
+    on = scene(**kw).build_simulation()
+    off = scene(**kw, run={"slip_bound": False}).build_simulation()
+    assert on.integrator.slip_bound and not off.integrator.slip_bound
+    on.run(strain=0.1)
+    off.run(strain=0.1)
+    assert off.state.step < on.state.step
+    # a single step from one state: the bound without slip is the longer one
+    a = scene(**kw).build_simulation(state=on.state)
+    b = scene(**kw, run={"slip_bound": False}).build_simulation(state=on.state)
+    a.fast_path = b.fast_path = None
+    a.step()
+    b.step()
+    assert b.state.time - on.state.time >= (a.state.time - on.state.time) * (1 - 1e-12)

@@ -201,11 +201,12 @@ def _relaxation_rate(law, kn, kt, frictional, a_min, a_max):
 
 
 @njit(cache=True)
-def _speed(pi, pj, rij, dist, radius, delta, L, frictional, affine, vmax):
-    """The speed the step resolves (Simulation._speed): the fastest particle ``vmax``, the
-    fastest contact slip (friction only), plus ``affine`` = ||L|| a_max (pairs interact)."""
+def _speed(pi, pj, rij, dist, radius, delta, L, slip, affine, vmax):
+    """The speed the step resolves (Stepper._speed): the fastest particle ``vmax``, the
+    fastest contact slip (``slip``: friction, with the slip bound on), plus ``affine`` =
+    ||L|| a_max (pairs interact)."""
     v = vmax
-    if frictional:
+    if slip:
         v = max(v, max_slip_speed(pi, pj, rij, dist, radius, delta, L))
     return v + affine
 
@@ -269,7 +270,7 @@ Contact = namedtuple("Contact", "pi pj stretch k frictional mu auto target_overl
 ListReference = namedtuple("ListReference", "s0 h0inv r_list skin")
 #: the step control: dt_fixed (> 0: a fixed step, 0: adaptive), max_displacement, dt_min,
 #: dt_max, max_overlap (the hard bound)
-StepControl = namedtuple("StepControl", "dt_fixed max_displacement dt_min dt_max max_overlap")
+StepControl = namedtuple("StepControl", "dt_fixed max_displacement dt_min dt_max max_overlap slip_bound")
 #: the clock (in place: clock (time, strain, dt of the last step), step (1,)) and the stops
 Clock = namedtuple("Clock", "clock step strain_target time_target clock_due quiescent max_steps")
 #: what the loop reports: the start of the last step (prev_pos, prev_h, prev_clock), out_i,
@@ -315,7 +316,8 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
     radius, F0, T0, drag, rate = one_body
     pi, pj, stretch_io, k_io, frictional, mu, auto, target_overlap, target_stretch, floor = contact
     s0_list, h0inv_list, r_list, skin = reference
-    dt_fixed, max_displacement, dt_min, dt_max, max_overlap = control
+    dt_fixed, max_displacement, dt_min, dt_max, max_overlap, slip_bound = control
+    slip = frictional and slip_bound  # whether the step resolves the contacts' slip (IntegratorSpec)
     clock_io, step_io, strain_target, time_target, clock_due, quiescent, max_steps = clock
     prev_pos, prev_h, prev_clock, out_i, out_f = report
     n = pos.shape[0]
@@ -400,7 +402,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
             stop = STOP_GENERIC
             out_i[2] = 3
             break
-        v = _speed(pi, pj, rij, dist, radius, delta, L, frictional, affine, vmax)
+        v = _speed(pi, pj, rij, dist, radius, delta, L, slip, affine, vmax)
         if not math.isfinite(v):
             stop = STOP_GENERIC
             out_i[2] = 4
@@ -453,7 +455,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
                 break
             if dt_fixed > 0.0:
                 break
-            v_p = _speed(pi, pj, rij_p, dist_p, radius, delta_p, L, frictional, affine, vmax_p)
+            v_p = _speed(pi, pj, rij_p, dist_p, radius, delta_p, L, slip, affine, vmax_p)
             if prediction_accepted(v_p, dt, max_displacement):
                 break
             if attempt == MAX_ATTEMPTS - 1:
