@@ -342,25 +342,32 @@ def figure_vs_torque(comb, out, name, panels):
 
 
 def figure_stationarity(points, out):
-    """S(k*_y) and the mode width against strain for every point with a stripe series."""
-    with_series = [(p, p.series()) for p in points]
+    """S(k*_y) and the mode width against strain for every point with a stripe series: a row of
+    two panels per phi, one line per (T~_A, seed), the stripe window's start dotted."""
+    with_series = [(p, p.series()) for p in points if p.flow == "simple_shear"]
     with_series = [(p, s) for p, s in with_series if s is not None]
     if not with_series:
         return None
-    fig, axs = _fig(11, 6, 1, 2, sharex=True)
-    for k, (p, s) in enumerate(with_series):
-        lab = rf"{p.stage}: $\phi={p.phi:g}$, $\tilde T_A={p.torque:g}$, seed {p.seed}"
-        axs[0, 0].semilogy(s["strain"], np.maximum(s["s_y"], 1e-2), "-", lw=0.8, color=f"C{k % 10}", label=lab)
-        key = "width_mode" if "width_mode" in s else "width"
-        axs[1, 0].plot(s["strain"], s[key], "-", lw=0.8, color=f"C{k % 10}")
-        start = (p.summary.get("microstructure") or {}).get("start")
-        if start is not None:
-            axs[0, 0].axvline(start, color=f"C{k % 10}", ls=":", lw=0.6)
-    axs[0, 0].axhline(10, color="k", lw=0.6, ls="--")
-    axs[0, 0].set_ylabel(r"$S(k^*_y)$ (dashed: verdict threshold)")
-    axs[1, 0].set_ylabel(r"mode width $L_s/a$")
-    axs[1, 0].set_xlabel(r"strain $\dot\gamma t$ (dotted: window start)")
-    axs[0, 0].legend(frameon=False, fontsize=6, ncol=2)
+    phis = sorted({p.phi for p, _ in with_series})
+    fig, axs = _fig(11, 2.6 * len(phis) + 0.6, 2, len(phis), sharex=True)
+    for row, phi in enumerate(phis):
+        a_s, a_w = axs[row]
+        sub = sorted([(p, s) for p, s in with_series if p.phi == phi], key=lambda r: (r[0].rate, r[0].torque, r[0].seed))
+        for k, (p, s) in enumerate(sub):
+            lab = rf"$\tilde T_A={p.torque:g}$, seed {p.seed}" + ("" if p.rate > 0 else r", $-\dot\gamma$")
+            a_s.semilogy(s["strain"], np.maximum(s["s_y"], 1e-2), "-", lw=0.8, color=f"C{k % 10}", label=lab)
+            key = "width_mode" if "width_mode" in s else "width"
+            a_w.plot(s["strain"], s[key], "-", lw=0.8, color=f"C{k % 10}")
+            w0 = p.stripes.get("window_start")
+            if w0 is not None:
+                a_s.axvline(w0, color=f"C{k % 10}", ls=":", lw=0.6)
+                a_w.axvline(w0, color=f"C{k % 10}", ls=":", lw=0.6)
+        a_s.axhline(10, color="k", lw=0.6, ls="--")
+        a_s.set_ylabel(rf"$S(k^*_y)$, $\phi={phi:g}$")
+        a_w.set_ylabel(r"mode width $L_s/a$")
+        a_s.legend(frameon=False, fontsize=6, ncol=2)
+    for ax in axs[-1]:
+        ax.set_xlabel(r"strain $\dot\gamma t$ (dotted: the stripe window's start; dashed: the verdict's threshold)")
     return _save(fig, out, "stationarity")
 
 
@@ -373,11 +380,14 @@ def figure_profiles(comb, out, phi=0.5):
     for k, (c, p) in enumerate(sorted(rows, key=lambda r: r[0].torque)):
         lab = rf"$\tilde T_A={c.torque:g}$ (seed {c.runs[0].seed})"
         axs[0, 0].plot(p["y"], p["ux_lab"] - p["y"] * c.rate, color=f"C{k}", lw=0.9, label=lab)
+        if not c.striped:  # aligning a homogeneous state on its noisiest mode draws a band that is not there
+            continue
         axs[0, 1].plot(p["y"], p["ux"] - p["y"] * c.rate, color=f"C{k}", lw=0.9, label=lab)
         axs[1, 0].plot(p["y"], p["phi"], color=f"C{k}", lw=0.9)
         axs[1, 1].plot(p["y"], p["omega_rel"], color=f"C{k}", lw=0.9)
     axs[0, 0].set_title(r"lab frame: $\langle U_x\rangle - \dot\gamma y$", fontsize=9)
-    axs[0, 1].set_title(r"stripe frame (aligned on $m^*$): $\langle U_x\rangle - \dot\gamma y$", fontsize=9)
+    axs[0, 1].set_title(r"stripe frame (aligned on $m^*$; striped points only): $\langle U_x\rangle - \dot\gamma y$",
+                        fontsize=9)
     axs[1, 0].set_ylabel(r"$\phi(y)$ (stripe frame)")
     axs[1, 1].set_ylabel(r"$\langle\Omega_z\rangle/\Omega_0$ (stripe frame)")
     for ax in axs[1]:
@@ -397,7 +407,7 @@ def _draw_final(ax, path: Path, title: str):
     w0 = float(z["omega0"])
     col = z["omega"] / w0 if math.isfinite(w0) and w0 != 0 else z["omega"]
     ec = EllipseCollection(2 * r, 2 * r, np.zeros_like(r), units="xy", offsets=pos, offset_transform=ax.transData,
-                           cmap="RdBu_r", clim=(-1, 3) if math.isfinite(w0) and w0 != 0 else None)
+                           cmap="RdBu_r", clim=(-1, 3))
     ec.set_array(col)
     ax.add_collection(ec)
     ax.set_xlim(0, lx)
@@ -431,7 +441,8 @@ def figure_snapshots(points, out, data):
     for ax, (p, title) in zip(axs.ravel(), picks):
         ec = _draw_final(ax, p, title)
     if ec is not None:
-        fig.colorbar(ec, ax=axs.ravel().tolist(), shrink=0.6, label=r"$\Omega_z/\Omega_0$")
+        fig.colorbar(ec, ax=axs.ravel().tolist(), shrink=0.6,
+                     label=r"$\Omega_z/\Omega_0$ ($\Omega_z/\dot\gamma$ at $\tilde T_A = 0$)")
     return _save(fig, out, "snapshots")
 
 
@@ -464,7 +475,9 @@ def figure_relax(data, out):
     ax = axs[0, 0]
     for k, (d, s, summ) in enumerate(runs):
         key = "width_mode" if "width_mode" in s else "width"
-        ax.plot(s["strain"], s[key], "o-", ms=2, lw=0.8, color=f"C{k}", label=d.name)
+        t_to = (((summ.get("scene") or {}).get("interactions") or {}).get("active_torque") or {}).get("torque")
+        ax.plot(s["strain"] - s["strain"][0], s[key], "o-", ms=2, lw=0.8, color=f"C{k}",
+                label=rf"$\tilde T_A$ 80 $\to$ {t_to:g}")
     ax.set_xlabel("strain after the switch")
     ax.set_ylabel(r"mode width $L_s/a$")
     ax.legend(frameon=False, fontsize=7)
@@ -668,7 +681,8 @@ def points_table(comb) -> list[str]:
             f"{'yes' if c.striped else 'no'} ({sum(votes)}/{len(votes)}; {_fmt(c.stripe('striped_fraction', False)[0], nd=2)})",
             (_fmt(c.trend(), nd=2) + ("" if c.stationary else " (developing)")) if math.isfinite(c.trend()) else "not saved",
             ", ".join(_fmt(p.stripes.get("onset")) if p.stripes.get("onset_reached") else "not reached" for p in c.runs),
-            _fmt(c.stripe("mode")[0]), _fmt(c.stripe("count_matches_mode")[0], nd=2), _fmt(*c.stripe("width_conservation")[:2]), _fmt(*c.stripe("width_mode")[:2]),
+            _fmt(c.stripe("mode")[0]) + (" (fewer than 3 bands: the width is the box's)" if c.striped and c.stripe("mode")[0] < 3 else ""),
+            _fmt(c.stripe("count_matches_mode")[0], nd=2), _fmt(*c.stripe("width_conservation")[:2]), _fmt(*c.stripe("width_mode")[:2]),
             _fmt(*c.stripe("width")[:2]), _fmt(*c.stripe("width_mean")[:2]), _fmt(*c.stripe("gap")[:2]),
             _fmt(*c.stripe("phi_in")[:2], nd=2), _fmt(*c.rheo("eta")[:2]), _fmt(*c.rheo("eta_rot")[:2]),
             _fmt(*c.rheo("Psi1")[:2]), _fmt(*c.z()[:2])]) + " |")
@@ -702,15 +716,14 @@ def build(data: Path, out: Path) -> Path:
     figs["width"], fits = figure_width(comb, out, alpha)
     striped = [c for c in _shear(comb) if c.striped]
     phi_in = math.nan
-    for key in ("phi_in_mode", "phi_in"):  # the above-mean density where measured, else the half level's
+    for key in ("phi_in",):  # the bands' density at the half level: one definition with the fit and the gap
         vals = [v for v in (c.stripe(key)[0] for c in striped) if math.isfinite(v)]
         if vals:
             phi_in = float(np.mean(vals))
             break
     gaps = [c.stripe("gap")[0] for c in striped]
     gap = float(np.nanmin(gaps)) if gaps else math.nan
-    fit = fits.get("width_conservation") or fits.get("width")
-    figs["phase"] = figure_phase(comb, out, fit, phi_in, gap)
+    figs["phase"] = figure_phase(comb, out, fits.get("width"), phi_in, gap)
     figs["z"] = figure_vs_torque(comb, out, "z_vs_torque", [(lambda c: c.z(), "Z")])
     figs["rheology"] = figure_vs_torque(comb, out, "rheology_vs_torque", [
         (lambda c: c.rheo("eta"), r"$\eta/\eta_0$"), (lambda c: c.rheo("eta_rot"), r"$\eta_{rot}/\eta_0$"),
@@ -779,8 +792,9 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
           "own definition (phi L_box = phi_in N_s L_s), so it is the one to compare with the study's numbers.", ""]
     L += ["## Phase diagram", "", _img(figs, "phase", "phase diagram"), "",
           f"Filled: striped; open: not; orange edge: seeds disagree. Boundary: the particle-conservation relation "
-          f"L_s = phi L_g / (phi_in - phi) with the fitted width law (conservation width), for the measured phi_in "
-          f"(mean over striped points, above-mean density: {_fmt(phi_in, nd=3)}) and the smallest measured gap "
+          f"L_s = phi L_g / (phi_in - phi) with the fitted width law, phi_in and L_g all of the half-level definition "
+          f"(the one measured at every point): the measured phi_in (mean over the striped points: {_fmt(phi_in, nd=3)}) "
+          f"and the smallest measured gap "
           f"({_fmt(gap, nd=3)} a), and for assumed phi_in = 0.7, 0.8, 0.9 with L_g = 2a (the study's appendix).", ""]
     L += ["## Contacts, rheology, band count against the torque", "", _img(figs, "z", "Z against T~_A"), "",
           _img(figs, "rheology", "eta, eta_rot, Psi_1 against T~_A"), "",
