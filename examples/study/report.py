@@ -613,38 +613,50 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
     else:
         v, why = UNDECIDED, "no torque with striped points at two phi"
     out.append(("Larger phi gives fewer stripes and narrower gaps", v, why))
-    # 5. fewer contacts with |T|, |T| lowers eta and eta_rot (more for negative)
+    # 5. fewer contacts with |T|, |T| lowers eta and eta_rot
     rows = []
     for phi in _phis(sh):
         at = {c.torque: c for c in sh if c.phi == phi}
-        ts = sorted(at)
-        if len(ts) >= 2:
-            lo, hi = min(ts, key=abs), max(ts, key=abs)
-            rows.append((phi, lo, hi, at[lo].z()[0], at[hi].z()[0], at[lo].rheo("eta")[0], at[hi].rheo("eta")[0]))
+        pos_t = sorted(t for t in at if t > 0)
+        if len(at) >= 2 and pos_t:
+            lo, hi = min(at, key=abs), max(pos_t)
+            nz = min(pos_t)  # eta_rot is undefined at T~_A = 0: its comparison starts at the weakest torque
+            rows.append((phi, lo, hi, at[lo].z()[0], at[hi].z()[0], at[lo].rheo("eta")[0], at[hi].rheo("eta")[0],
+                         nz, at[nz].rheo("eta_rot")[0], at[hi].rheo("eta_rot")[0]))
     if rows:
-        zdown = [r for r in rows if r[4] < r[3]]
-        etadown = [r for r in rows if r[6] < r[5]]
-        v = CONFIRMED if len(zdown) == len(rows) and len(etadown) == len(rows) else UNDECIDED
+        down = [r for r in rows if r[4] < r[3] and r[6] < r[5] and (r[7] == r[2] or r[9] < r[8])]
+        up = [r for r in rows if r[4] > r[3] and r[6] > r[5]]
+        v = CONFIRMED if len(down) == len(rows) else (REFUTED if len(up) == len(rows) else UNDECIDED)
         why = "; ".join(f"phi {phi:g}: T~_A {lo:g} -> {hi:g}: Z {_fmt(z0)} -> {_fmt(z1)}, eta {_fmt(e0)} -> {_fmt(e1)}"
-                        for phi, lo, hi, z0, z1, e0, e1 in rows)
-        neg = [(c, d) for c in sh for d in sh if c.phi == d.phi and c.torque < 0 and d.torque == -c.torque]
-        if neg:
-            more = [(c, d) for c, d in neg if c.rheo("eta")[0] < d.rheo("eta")[0]]
-            why += (f"; negative vs positive at equal |T~_A|: eta lower for the negative torque in {len(more)} of "
-                    f"{len(neg)} pairs")
-        else:
-            why += "; the negative-torque comparison needs T~_A < 0 points"
-            v = UNDECIDED if v == CONFIRMED else v
+                        + (f", eta_rot (T~_A {nz:g} -> {hi:g}) {_fmt(r0)} -> {_fmt(r1)}" if nz != hi else "")
+                        for phi, lo, hi, z0, z1, e0, e1, nz, r0, r1 in rows)
     else:
         v, why = UNDECIDED, "no phi with two torques"
-    out.append(("Active rotors are less in contact; |T~_A| lowers eta and eta_rot, more so for negative torque", v, why))
-    # 6. Psi_1 imperfectly odd in T
+    out.append(("Active rotors are less in contact than passive ones; |T~_A| lowers eta and eta_rot", v, why))
+    # 5b. more so for negative torque
     neg = [(c, d) for c in sh for d in sh if c.phi == d.phi and c.torque < 0 and d.torque == -c.torque]
     if neg:
-        why = "; ".join(f"phi {c.phi:g}, |T~_A| {d.torque:g}: Psi1(+) {_fmt(*d.rheo('Psi1')[:2])}, "
-                        f"Psi1(-) {_fmt(*c.rheo('Psi1')[:2])}" for c, d in neg)
-        odd = [(c, d) for c, d in neg if d.rheo("Psi1")[0] * c.rheo("Psi1")[0] < 0]
-        v = CONFIRMED if odd and len(odd) == len(neg) else UNDECIDED
+        lower = [(c, d) for c, d in neg if c.rheo("eta")[0] + 2 * c.rheo("eta")[1] < d.rheo("eta")[0]]
+        higher = [(c, d) for c, d in neg if c.rheo("eta")[0] > d.rheo("eta")[0] + 2 * d.rheo("eta")[1]]
+        v = CONFIRMED if len(lower) == len(neg) else (REFUTED if len(higher) == len(neg) else UNDECIDED)
+        why = "; ".join(f"phi {c.phi:g}, |T~_A| {d.torque:g}: eta(-) {_fmt(*c.rheo('eta')[:2])}, eta(+) "
+                        f"{_fmt(*d.rheo('eta')[:2])}; eta_rot(-) {_fmt(*c.rheo('eta_rot')[:2])}, eta_rot(+) "
+                        f"{_fmt(*d.rheo('eta_rot')[:2])}" for c, d in neg)
+    else:
+        v, why = UNDECIDED, "needs points at T~_A and -T~_A"
+    out.append(("The lowering of eta and eta_rot is stronger for negative torque", v, why))
+    # 6. Psi_1 imperfectly odd in T: the odd part dominates, the even part is not zero
+    if neg:
+        parts = []
+        for c, d in neg:
+            (pp, pe, _), (pm, me, _) = d.rheo("Psi1"), c.rheo("Psi1")
+            err = 0.5 * math.hypot(pe, me)
+            parts.append((c.phi, d.torque, 0.5 * (pp - pm), 0.5 * (pp + pm), err, pp, pe, pm, me))
+        odd = [r for r in parts if abs(r[2]) > abs(r[3]) and abs(r[3]) > 2 * r[4]]
+        v = CONFIRMED if len(odd) == len(parts) else (
+            REFUTED if all(abs(r[2]) < abs(r[3]) for r in parts) else UNDECIDED)
+        why = "; ".join(f"phi {phi:g}, |T~_A| {t:g}: Psi1(+) {_fmt(pp, pe)}, Psi1(-) {_fmt(pm, me)}: odd part "
+                        f"{_fmt(o, e)}, even part {_fmt(ev, e)}" for phi, t, o, ev, e, pp, pe, pm, me in parts)
     else:
         v, why = UNDECIDED, "needs points at T~_A and -T~_A"
     out.append(("Psi_1 is an imperfectly odd function of T~_A", v, why))
