@@ -597,6 +597,35 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
     else:
         v, why = UNDECIDED, "fewer than three striped points at two torques in 0.3 <= phi <= 0.5"
     out.append(("The stripe width grows linearly with T~_A and does not depend on phi for 0.3 <= phi <= 0.5", v, why))
+    # 3b. the theory's width law
+    if f is not None:
+        p0, e0 = f["p"][0], f["err"][0]
+        off = {k: (p0 - alpha[k]) / e0 for k in ("alpha", "alpha_plus")}
+        v = REFUTED if all(abs(x) > 3 for x in off.values()) else (CONFIRMED if any(abs(x) < 2 for x in off.values())
+                                                                    else UNDECIDED)
+        if key != "width_conservation":  # the study's own width is the one its theory describes
+            v = UNDECIDED
+        why = (f"measured slope {_fmt(p0, e0)} a ({key}) against alpha = {alpha['alpha']:.2f} as written "
+               f"({off['alpha']:+.0f} sigma) and {alpha['alpha_plus']:.2f} with the Stokes term added "
+               f"({off['alpha_plus']:+.0f} sigma); intercept {_fmt(f['p'][1], f['err'][1])} a against "
+               f"2 (1 - alpha/3) = {2 * (1 - alpha['alpha_plus'] / 3):.2f} a"
+               + ("" if key == "width_conservation" else "; the verdict waits for the fit of the study's own "
+                  "(conservation) width"))
+    else:
+        v, why = UNDECIDED, "no width fit yet"
+    out.append(("The pair-balance theory L_s = alpha T~_A + 2 (1 - alpha/3) gives the width (alpha from the "
+                "resistance functions)", v, why))
+    # 3c. merging below a diameter
+    gaps = [(c, c.stripe("gap")[0]) for c in striped_pos if c.stationary]
+    gaps = [(c, g) for c, g in gaps if math.isfinite(g)]
+    if gaps:
+        c, g = min(gaps, key=lambda r: r[1])
+        v = UNDECIDED
+        why = (f"the smallest steady gap is {_fmt(g)} a (phi {c.phi:g}, T~_A {c.torque:g}); no point has gaps near "
+               "one diameter, where the study sees bands merge: that needs the dense, strong-torque points")
+    else:
+        v, why = UNDECIDED, "no steady striped point"
+    out.append(("Stripes merge when the gap drops below a diameter", v, why))
     # 4. larger phi: fewer stripes, narrower gaps
     pairs = []
     for t in sorted({c.torque for c in striped_pos}):
