@@ -733,18 +733,28 @@ def points_table(comb) -> list[str]:
 def remaining(data) -> list[str]:
     from run import STAGES, committed  # the driver's own plan
 
+    from activesusp.runner import estimate
     from activesusp.scene import Scene
     from activesusp.sweep import parse_grid, points
 
     base = Scene.load(HERE / "stripes.toml")
     out = []
+    total = 0.0
     for stage, (grid_items, fixed, *source) in STAGES.items():
         scene = base.with_overrides(fixed) if fixed else base
-        todo = [n for n, sc in points(scene, parse_grid(grid_items)) if not committed(stage, n, sc)]
+        todo = [(n, sc) for n, sc in points(scene, parse_grid(grid_items)) if not committed(stage, n, sc)]
+        # the driver's cost model (runner.estimate, measured s/particle-strain): one core, whole runs
+        hours = sum((estimate(sc).get("seconds_per_strain") or 0.0) * (sc.run.strain or 0.0) for _, sc in todo) / 3600
+        total += hours
+        todo = [n for n, _ in todo]
         if todo:
             after = (f", from the final state of {source[0][0]}/{source[0][1]}: run in the session that runs "
                      f"{source[0][0]}, e.g. `--stage {source[0][0]} {stage}`") if source else ""
-            out.append(f"- `{stage}`: {', '.join(todo)} (`python examples/study/run.py --stage {stage} --workers 2`{after})")
+            out.append(f"- `{stage}` (~{hours:.2g} CPU hours): {', '.join(todo)} "
+                       f"(`python examples/study/run.py --stage {stage} --workers 2`{after})")
+    if out:
+        out.append(f"- in all ~{total:.2g} CPU hours by the driver's cost model (runner.estimate); "
+                   "a relax or protocol stage also needs its source point's run directory")
     return out
 
 
