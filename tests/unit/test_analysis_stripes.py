@@ -245,3 +245,33 @@ def test_the_mode_widths_follow_the_mode_when_the_runs_miscount():
     assert s.mode == 2
     extent = 5 * np.sqrt(3) + 2.0
     assert abs(s.width_mode - extent) < 1.5
+
+
+def _kr_frames(banded: bool, n=600, frames=6, seed=0):
+    """Frames in a Kraynik-Reinelt cell (rotated: the lab y axis is not a lattice direction):
+    uniform positions, or four bands parallel to the lattice vector a1 (the second fractional
+    coordinate confined to four slabs), i.e. a density wave along the reciprocal vector 4 b2."""
+    from activesusp.flows.planar_extension import kr_cell
+
+    h = kr_cell(40.0, 0.3)
+    rng = np.random.default_rng(seed)
+    out = []
+    for t in range(frames):
+        s = rng.random((n, 2))
+        if banded:
+            s[:, 1] = (np.floor(s[:, 1] * 4) + 0.4 * rng.random(n)) / 4
+        out.append(Frame(box=Box(h), pos=s @ h.T, radius=np.full(n, 0.5), strain=float(t)))
+    return out
+
+
+@pytest.mark.parametrize("banded", [False, True])
+def test_the_verdict_in_a_kraynik_reinelt_cell_is_the_long_wave_peak(banded):
+    """In a cell whose y axis is not a lattice direction (planar extension) the y-profile measures
+    do not apply: the verdict is the strongest long-wave mode in any direction, which bands along
+    a lattice vector make O(N) and a uniform state leaves O(1)."""
+    from activesusp.analysis.commands import microstructure
+
+    st = microstructure(_kr_frames(banded), start=0.0)["stripes"]
+    assert st["shear_cell"] is False
+    assert st["striped"] is banded
+    assert (st["long_wave_s"] > 100) if banded else (st["long_wave_s"] < 10)

@@ -63,6 +63,7 @@ def microstructure(frames, start: float | None = None) -> dict:
     from .averaging import block_average
     from .order import Hexatic
     from .profiles import edge_interior_spin
+    from .frames import as_frame
     from .stripes import Stripes, steady_stripes, stripe_onset, stripe_series
 
     if not frames:
@@ -93,6 +94,17 @@ def microstructure(frames, start: float | None = None) -> dict:
                "first_striped": onset["first_striped"], "growth_rate": onset["growth_rate"],
                "growth_rate_err": onset["growth_rate_err"], "growth_window": list(onset["growth_window"]),
                "window_start": s_start, "s_y_trend": trend}
+    # the cell-agnostic check (any periodic cell, Kraynik-Reinelt included, where the lab y axis is
+    # not a lattice direction and the y-profile measures above do not apply): the strongest
+    # long-wave density mode in any direction, over the same window
+    from .stripes import long_wave_peak
+
+    lw = [long_wave_peak(as_frame(f))[0] for f in stripe_frames]
+    lwm, lwe, _ = block_average(lw)
+    shear_cell = all(abs(as_frame(f).box.h[1, 0]) < 1e-12 for f in stripe_frames[:1])
+    stripes.update(long_wave_s=lwm, long_wave_s_err=lwe, shear_cell=bool(shear_cell))
+    if not shear_cell:  # the y-profile has no meaning: the verdict is the long-wave peak's
+        stripes["striped"] = bool(lwm >= Stripes().s_threshold)
     z = [Contacts().compute(f).Z for f in window]
     hx, hx_in = Hexatic(), []
     psi = []
