@@ -41,9 +41,10 @@ WIDTHS = {"width_conservation": "conservation (the study's: phi L = phi_in N_s L
           "width_mode": "mode (length above the mean / m*)",
           "width": "half level (runs above (max + min)/2)",
           "width_mean": "above the mean (runs)"}
-#: S(k*_y) may change by this fraction across the stripe window (second half over first) and the
-#: point still count as fully developed; a steady band signal fluctuates by ~10-20% (block errors)
-TREND_MAX = 0.3
+#: a width may change by this fraction across the stripe window (mean over its second half against
+#: the first) and the point still count as fully developed for that width's fit; S(k*_y) may go on
+#: growing as the bands sharpen at a fixed width (its trend is reported, not used to select)
+WIDTH_TREND_MAX = 0.1
 STEADY_STAGES = ("width_fit", "width_more", "width_seed2", "signs", "phase_06", "phase_07", "long", "reverse",
                  "extension")
 
@@ -75,6 +76,20 @@ class Point:
 
     def series(self) -> dict | None:
         return _read_csv(self.path / "series.csv")
+
+    def width_trend(self, key) -> float:
+        """Relative change of the width ``key`` across the stripe window: the mean over the
+        striped frames of its second half over that of its first, minus 1 (NaN: no series)."""
+        s = self.series()
+        if s is None or key not in s:
+            return math.nan
+        start = self.stripes.get("window_start", 0.5 * self.strain)
+        w = (s["strain"] >= start - 1e-9) & (s["striped"] > 0.5) & np.isfinite(s[key])
+        v = s[key][w]
+        if v.size < 4:
+            return math.nan
+        h = v.size // 2
+        return float(v[h:].mean() / v[:h].mean() - 1.0)
 
     def profiles(self) -> dict | None:
         return _read_csv(self.path / "profiles.csv")
@@ -133,11 +148,17 @@ class Combined:
         t = [x for x in t if x is not None and math.isfinite(x)]
         return max(t) if t else math.nan
 
-    @property
-    def stationary(self):
-        """False where the band signal still grows across the window (trend > TREND_MAX)."""
-        t = self.trend()
-        return not (math.isfinite(t) and t > TREND_MAX)
+    def width_trend(self, key="width_conservation"):
+        """The largest |relative change| of the width ``key`` across the window over the seeds."""
+        t = [p.width_trend(key) for p in self.runs]
+        t = [x for x in t if math.isfinite(x)]
+        return max(t, key=abs) if t else math.nan
+
+    def developed(self, key="width_conservation"):
+        """Fully developed for the width ``key``: it changes by at most WIDTH_TREND_MAX across the
+        window in every seed whose series was saved (points without one count as developed)."""
+        t = self.width_trend(key)
+        return not (math.isfinite(t) and abs(t) > WIDTH_TREND_MAX)
 
     def striped_votes(self):
         return [bool(p.stripes.get("striped")) for p in self.runs]
@@ -244,7 +265,7 @@ def fit_width(comb, key, phi_range=(0.3, 0.5)):
     from activesusp.plot.figures import linear_fit
 
     rows = [(c.torque, *c.stripe(key)[:2]) for c in _shear(comb)
-            if phi_range[0] - 1e-9 <= c.phi <= phi_range[1] + 1e-9 and c.torque > 0 and c.striped and c.stationary]
+            if phi_range[0] - 1e-9 <= c.phi <= phi_range[1] + 1e-9 and c.torque > 0 and c.striped and c.developed(key)]
     rows = [r for r in rows if math.isfinite(r[1])]
     if len(rows) < 3 or len({r[0] for r in rows}) < 2:
         return None
@@ -266,7 +287,7 @@ def figure_width(comb, out, alpha):
             rows = [(c.torque, *c.stripe(key)[:2], c.striped, len(c.runs)) for c in _shear(comb)
                     if c.phi == phi and c.torque > 0]
             rows = [r for r in rows if r[3] and math.isfinite(r[1])]
-            still = {c.torque for c in _shear(comb) if c.phi == phi and not c.stationary}
+            still = {c.torque for c in _shear(comb) if c.phi == phi and not c.developed(key)}
             if rows:
                 t, w, e, _, ns = zip(*rows)
                 steady = [i for i, x in enumerate(t) if x not in still]
@@ -275,7 +296,7 @@ def figure_width(comb, out, alpha):
                             fmt="os^vD"[k % 5], color=f"C{k}", capsize=2, label=rf"$\phi = {phi:g}$")
                 if grow:
                     ax.errorbar([t[i] for i in grow], [w[i] for i in grow], yerr=[e[i] for i in grow], fmt="os^vD"[k % 5],
-                                color=f"C{k}", mfc="none", capsize=2, label=rf"$\phi = {phi:g}$, still developing (not fitted)")
+                                color=f"C{k}", mfc="none", capsize=2, label=rf"$\phi = {phi:g}$, width still changing (not fitted)")
         f = fit_width(comb, key)
         fits[key] = f
         tt = np.linspace(0, 115, 50)
@@ -616,7 +637,7 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
     out.append(("The pair-balance theory L_s = alpha T~_A + 2 (1 - alpha/3) gives the width (alpha from the "
                 "resistance functions)", v, why))
     # 3c. merging below a diameter
-    gaps = [(c, c.stripe("gap")[0]) for c in striped_pos if c.stationary]
+    gaps = [(c, c.stripe("gap")[0]) for c in striped_pos if c.developed("width")]
     gaps = [(c, g) for c, g in gaps if math.isfinite(g)]
     if gaps:
         c, g = min(gaps, key=lambda r: r[1])
@@ -712,7 +733,7 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
 
 
 def points_table(comb) -> list[str]:
-    lines = ["| phi | T~_A | flow | seeds | N | strain | striped (votes; fraction of the window) | S(k*_y) trend across the window | onset strain | m* | half-level count = m* (fraction of frames) | L_s conservation | L_s mode | L_s half level | L_s above mean | L_g (half level) | phi_in | eta | eta_rot | Psi_1 | Z |",
+    lines = ["| phi | T~_A | flow | seeds | N | strain | striped (votes; fraction of the window) | trend across the window: S(k*_y) / L_s conservation / L_s half level | onset strain | m* | half-level count = m* (fraction of frames) | L_s conservation | L_s mode | L_s half level | L_s above mean | L_g (half level) | phi_in | eta | eta_rot | Psi_1 | Z |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in comb:
         votes = c.striped_votes()
@@ -720,7 +741,8 @@ def points_table(comb) -> list[str]:
             f"{c.phi:g}", f"{c.torque:g}", c.flow + ("" if c.rate > 0 else f" (rate {c.rate:g})"),
             ",".join(map(str, c.seeds)), str(c.n), f"{c.strain:g}",
             f"{'yes' if c.striped else 'no'} ({sum(votes)}/{len(votes)}; {_fmt(c.stripe('striped_fraction', False)[0], nd=2)})",
-            (_fmt(c.trend(), nd=2) + ("" if c.stationary else " (developing)")) if math.isfinite(c.trend()) else "not saved",
+            (f"{_fmt(c.trend(), nd=2)} / {_fmt(c.width_trend('width_conservation'), nd=2)} / "
+             f"{_fmt(c.width_trend('width'), nd=2)}") if math.isfinite(c.trend()) else "not saved",
             ", ".join(_fmt(p.stripes.get("onset")) if p.stripes.get("onset_reached") else "not reached" for p in c.runs),
             _fmt(c.stripe("mode")[0]) + (" (fewer than 3 bands: the width is the box's)" if c.striped and c.stripe("mode")[0] < 3 else ""),
             _fmt(c.stripe("count_matches_mode")[0], nd=2), _fmt(*c.stripe("width_conservation")[:2]), _fmt(*c.stripe("width_mode")[:2]),
@@ -814,8 +836,9 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
           "scaled by the mean radius, mu = 1, lubrication delta = 1e-3, the automatic stiffness at 0.1% overlap). "
           "Steady windows (`activesusp analyze`): MSER for the rheology and Z; for the stripe measures MSER on "
           "log S(k*_y), never before the rheology's and at most the second half of the run. A point is fully "
-          f"developed when S(k*_y) changes by less than {TREND_MAX:.0%} across its window (the trend column); "
-          "points still developing are drawn open and left out of the fits; errors are block averages within a run, combined over seeds as report.py's "
+          f"developed, for a width definition, when that width changes by less than {WIDTH_TREND_MAX:.0%} across "
+          "its window (second half against first; the trend columns); S(k*_y) may go on growing as the bands "
+          "sharpen at a fixed width. Points still developing are drawn open and left out of that fit; errors are block averages within a run, combined over seeds as report.py's "
           "docstring says. The stripe verdict is the S(k_y) test of docs/analysis.md; the four width definitions "
           "are defined there.", ""]
     L += ["## Verdicts (MODEL.md section 8)", "", "| claim | verdict | evidence |", "|---|---|---|"]

@@ -81,11 +81,27 @@ def test_seeds_combine_to_the_mean_with_the_larger_of_the_two_errors(report, tmp
     assert c2.stripe("width")[1] == pytest.approx(3.0 / math.sqrt(2))  # the in-run errors dominate
 
 
-def test_a_point_still_developing_is_not_stationary(report, tmp_path):
-    (c,) = report.combine([_point(report, tmp_path, 1, 10.0, 0.1, trend=0.85)])
-    assert not c.stationary
-    (c,) = report.combine([_point(report, tmp_path, 2, 10.0, 0.1, trend=0.1)])
-    assert c.stationary
+def test_a_point_whose_width_still_changes_is_not_developed(report, tmp_path):
+    """The width's relative change across the stripe window (second half over first) selects the
+    fitted points; S(k*_y) growing at a fixed width does not."""
+    def with_series(seed, widths):
+        p = _point(report, tmp_path, seed, 10.0, 0.1, trend=2.0)  # S grows threefold: not the criterion
+        p.summary["stripes"]["window_start"] = 50.0
+        strain = np.arange(50.0, 50.0 + len(widths))
+        rows = ["strain,striped,s_y,width_conservation"] + [f"{t},1,{100 + 10 * i},{w}" for i, (t, w) in
+                                                            enumerate(zip(strain, widths))]
+        (p.path / "series.csv").write_text("\n".join(rows) + "\n")
+        return p
+
+    steady = with_series(1, [10.0, 10.2, 9.9, 10.1, 10.0, 10.1, 9.9, 10.2])
+    assert steady.width_trend("width_conservation") == pytest.approx(40.2 / 40.2 - 1, abs=0.01)
+    (c,) = report.combine([steady])
+    assert c.developed("width_conservation")
+    growing = with_series(2, [10.0, 10.5, 11.0, 11.5, 12.0, 12.5, 13.0, 13.5])
+    assert growing.width_trend("width_conservation") == pytest.approx(51.0 / 43.0 - 1)
+    (c,) = report.combine([growing])
+    assert not c.developed("width_conservation")
+    assert c.developed("width")  # no series of that width: unknown counts as developed
 
 
 def test_odd_and_even_parts_of_psi1(report, tmp_path):
