@@ -45,6 +45,8 @@ WIDTHS = {"width_conservation": "conservation (the study's: phi L = phi_in N_s L
 #: the first) and the point still count as fully developed for that width's fit; S(k*_y) may go on
 #: growing as the bands sharpen at a fixed width (its trend is reported, not used to select)
 WIDTH_TREND_MAX = 0.1
+#: the torque of the striped state the relax stage starts from (run.py: width_seed2 T~_A = 60)
+SOURCE_TORQUE = 60.0
 STEADY_STAGES = ("width_fit", "width_more", "width_seed2", "signs", "phase_06", "phase_07", "long", "reverse",
                  "extension")
 
@@ -498,7 +500,7 @@ def figure_relax(data, out):
         key = "width_mode" if "width_mode" in s else "width"
         t_to = (((summ.get("scene") or {}).get("interactions") or {}).get("active_torque") or {}).get("torque")
         ax.plot(s["strain"] - s["strain"][0], s[key], "o-", ms=2, lw=0.8, color=f"C{k}",
-                label=rf"$\tilde T_A$ 80 $\to$ {t_to:g}")
+                label=rf"$\tilde T_A$ {SOURCE_TORQUE:g} $\to$ {t_to:g}")
     ax.set_xlabel("strain after the switch")
     ax.set_ylabel(r"mode width $L_s/a$")
     ax.legend(frameon=False, fontsize=7)

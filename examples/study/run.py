@@ -12,7 +12,7 @@ the study finds no stripes), ``phase_06`` and ``phase_07`` (the phase boundary a
 T~_A 20-110), ``long`` (phi 0.4 at T~_A 40-80 to strain 200: their onset is late), ``long_03`` (phi 0.3 to
 strain 300: at strain 100 the band signal still grows),
 ``reverse`` (phi 0.5 at -gammadot: lambda_odd and lambda_even), ``relax`` (the thick stripes of
-phi 0.5, T~_A = 80 with the torque suddenly weakened to 20, 40, 60), ``protocol`` (the striped
+phi 0.5, T~_A = 60 with the torque suddenly weakened to 40, 20, 10), ``protocol`` (the striped
 phi 0.6, T~_A = 60 state with the torque switched to 0 and -60), ``extension`` (the
 planar-extension control at phi 0.6, T~_A = 60). The protocol stages start from the final state
 of their source point's run directory, so they run in the session that ran the source.
@@ -52,8 +52,9 @@ STAGES = {
     # lambda_odd, lambda_even: the same points at -gammadot (MODEL.md section 6)
     "reverse": (["interactions.active_torque.torque=20,60", "system.phi=0.5"], ["flow.rate=-1"]),
     # protocols from a finished point's final state (system.initial = its run directory)
-    "relax": (["interactions.active_torque.torque=20,40,60"], ["run.strain=30"], ("width_seed2", "torque=80_phi=0.5")),
-    "protocol": (["interactions.active_torque.torque=0,-60"], ["run.strain=30"], ("phase_06", "torque=60_phi=0.6")),
+    # (the state keeps its clock: 30 units of strain after the source's 100)
+    "relax": (["interactions.active_torque.torque=40,20,10"], ["run.strain=130"], ("width_seed2", "torque=60_phi=0.5")),
+    "protocol": (["interactions.active_torque.torque=0,-60"], ["run.strain=130"], ("phase_06", "torque=60_phi=0.6")),
     "extension": (["interactions.active_torque.torque=60", "system.phi=0.6"], ["flow.kind=planar_extension",
                                                                               "run.strain=60"]),
 }
