@@ -490,20 +490,26 @@ def figure_pair(data, out):
 
 
 def figure_relax(data, out):
+    """S(k*_y) and the conservation width after the torque of a striped state is suddenly
+    weakened (stage relax), against the strain since the switch."""
     runs = [(d, _read_csv(d / "series.csv"), json.loads((d / "summary.json").read_text()))
             for d in sorted((data / "relax").glob("*")) if (d / "series.csv").is_file()]
     if not runs:
         return None
-    fig, axs = _fig(6.5, 4)
-    ax = axs[0, 0]
+    fig, axs = _fig(10, 4, 2, 1)
     for k, (d, s, summ) in enumerate(runs):
-        key = "width_mode" if "width_mode" in s else "width"
         t_to = (((summ.get("scene") or {}).get("interactions") or {}).get("active_torque") or {}).get("torque")
-        ax.plot(s["strain"] - s["strain"][0], s[key], "o-", ms=2, lw=0.8, color=f"C{k}",
-                label=rf"$\tilde T_A$ {SOURCE_TORQUE:g} $\to$ {t_to:g}")
-    ax.set_xlabel("strain after the switch")
-    ax.set_ylabel(r"mode width $L_s/a$")
-    ax.legend(frameon=False, fontsize=7)
+        lab = rf"$\tilde T_A$ {SOURCE_TORQUE:g} $\to$ {t_to:g}"
+        x = s["strain"] - s["strain"][0]
+        axs[0, 0].semilogy(x, np.maximum(s["s_y"], 1e-2), "o-", ms=2, lw=0.8, color=f"C{k}", label=lab)
+        key = "width_conservation" if "width_conservation" in s else "width"
+        axs[0, 1].plot(x, s[key], "o-", ms=2, lw=0.8, color=f"C{k}", label=lab)
+    axs[0, 0].axhline(10, color="k", lw=0.6, ls="--")
+    axs[0, 0].set_ylabel(r"$S(k^*_y)$")
+    axs[0, 1].set_ylabel(r"conservation width $L_s/a$ (striped frames)")
+    for ax in axs[0]:
+        ax.set_xlabel("strain after the switch")
+    axs[0, 0].legend(frameon=False, fontsize=7)
     return _save(fig, out, "relaxation")
 
 
