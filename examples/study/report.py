@@ -515,18 +515,49 @@ def figure_relax(data, out):
 
 def odd_even_rows(comb):
     """lambda_odd = (Psi_1(+) - Psi_1(-))/4, lambda_even = (Psi_1(+) + Psi_1(-))/4 (MODEL.md
-    section 6) for each (phi, T~_A) run at both signs of gammadot, against
-    Gamma~ = gammadot / (|T_A| / 6 pi eta0 a^3) = 1 / |T~_A| (T~_A in units of 6 pi eta0 a^3 |gammadot|)."""
+    section 6): Psi_1 at +gammadot and at -gammadot *with the same T_A*, against
+    Gamma~ = gammadot / (|T_A| / 6 pi eta0 a^3) = 1 / |T~_A|.
+
+    The scene's torque is relative, T~_A = T_A / (6 pi eta0 a^3 gammadot), so the same T_A at
+    -gammadot is the relative torque -T~_A there; the mirror y -> -y maps (gammadot, T_A) onto
+    (-gammadot, -T_A) and leaves N1 unchanged, so Psi_1(-gammadot, T_A) = Psi_1(+gammadot, -T_A):
+    where no run at -gammadot exists the point at +gammadot and -T~_A stands for it (the stage
+    ``reverse`` checks the mirror: mirror_rows). Rows: (phi, T~_A, Gamma~, lambda_odd, err,
+    lambda_even, err, source of Psi_1(-))."""
     rows = []
     for c in comb:
         if c.flow != "simple_shear" or c.rate <= 0 or c.torque == 0:
             continue
+        partner, how = None, ""
         for d in comb:
-            if d.flow == c.flow and d.rate < 0 and d.phi == c.phi and d.torque == c.torque:
-                (pp, pe, _), (pm, me, _) = c.rheo("Psi1"), d.rheo("Psi1")
-                err = 0.25 * math.hypot(pe, me)
-                rows.append((c.phi, c.torque, 1.0 / abs(c.torque), (pp - pm) / 4, err, (pp + pm) / 4, err))
+            if d.flow == c.flow and d.phi == c.phi and d.rate < 0 and d.torque == -c.torque:
+                partner, how = d, "run at -gammadot"
+        if partner is None:
+            for d in comb:
+                if d.flow == c.flow and d.phi == c.phi and d.rate > 0 and d.torque == -c.torque:
+                    partner, how = d, "mirror of +gammadot, -T~_A"
+        if partner is None:
+            continue
+        (pp, pe, _), (pm, me, _) = c.rheo("Psi1"), partner.rheo("Psi1")
+        err = 0.25 * math.hypot(pe, me)
+        rows.append((c.phi, c.torque, 1.0 / abs(c.torque), (pp - pm) / 4, err, (pp + pm) / 4, err, how))
     return rows
+
+
+def mirror_rows(comb):
+    """The mirror check: a run at -gammadot with the relative torque T~_A is the mirror image of
+    the run at +gammadot with T~_A (the same physics): eta, Psi_1, eta_rot and the stripe verdict
+    must agree within errors. Rows: (phi, T~_A, key, value at +, err, value at -, err)."""
+    out = []
+    for d in comb:
+        if d.flow != "simple_shear" or d.rate >= 0:
+            continue
+        for c in comb:
+            if c.flow == d.flow and c.phi == d.phi and c.rate > 0 and c.torque == d.torque:
+                for key in ("eta", "Psi1", "eta_rot"):
+                    out.append((c.phi, c.torque, key, *c.rheo(key)[:2], *d.rheo(key)[:2]))
+                out.append((c.phi, c.torque, "striped", float(c.striped), 0.0, float(d.striped), 0.0))
+    return out
 
 
 def figure_odd_even(comb, out):
@@ -881,11 +912,19 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
     L += ["## Contacts, rheology, band count against the torque", "", _img(figs, "z", "Z against T~_A"), "",
           _img(figs, "rheology", "eta, eta_rot, Psi_1 against T~_A"), "",
           _img(figs, "counts", "N_s and L_g against T~_A"), "",
-          _img(figs, "odd_even", "lambda_odd and lambda_even against Gamma~ (runs at +-gammadot, stage reverse)"), ""]
+          _img(figs, "odd_even", "lambda_odd and lambda_even against Gamma~ (Psi_1 at +-gammadot with the same T_A)"), ""]
     rows = odd_even_rows(comb)
     if rows:
-        L += ["| phi | T~_A | Gamma~ | lambda_odd | lambda_even |", "|---|---|---|---|---|"]
-        L += [f"| {r[0]:g} | {r[1]:g} | {r[2]:.3g} | {_fmt(r[3], r[4])} | {_fmt(r[5], r[6])} |" for r in rows] + [""]
+        L += ["| phi | T~_A | Gamma~ | lambda_odd | lambda_even | Psi_1(-gammadot) from |", "|---|---|---|---|---|---|"]
+        L += [f"| {r[0]:g} | {r[1]:g} | {r[2]:.3g} | {_fmt(r[3], r[4])} | {_fmt(r[5], r[6])} | {r[7]} |"
+              for r in rows] + [""]
+    mirror = mirror_rows(comb)
+    if mirror:
+        L += ["The mirror check (stage `reverse`: the relative torque T~_A at -gammadot is the mirror image of "
+              "T~_A at +gammadot, the same physics, so every measure must agree):", "",
+              "| phi | T~_A | measure | +gammadot | -gammadot |", "|---|---|---|---|---|"]
+        L += [f"| {r[0]:g} | {r[1]:g} | {r[2]} | {_fmt(r[3], r[4] or None)} | {_fmt(r[5], r[6] or None)} |"
+              for r in mirror] + [""]
     L += ["## Stationarity of every point", "", _img(figs, "stationarity", "S(k*_y) and the width against strain"), "",
           "Points committed before the per-frame series were saved (the first width-fit points, seed 1) have their "
           "window averages only: their onset strain and striped fraction are in the table.", ""]

@@ -11,7 +11,9 @@ T~_A at phi 0.4 and 0.5, the points of the linear fit), ``width_more`` (phi 0.3)
 the study finds no stripes), ``phase_06`` and ``phase_07`` (the phase boundary at phi 0.6, 0.7,
 T~_A 20-110), ``long`` (phi 0.4 at T~_A 40-80 to strain 200: their onset is late), ``long_03`` (phi 0.3 to
 strain 300: at strain 100 the band signal still grows),
-``reverse`` (phi 0.5 at -gammadot: lambda_odd and lambda_even), ``relax`` (the thick stripes of
+``reverse`` (phi 0.5 at -gammadot with the same *relative* torque: the mirror image of the
++gammadot points, a check of the mirror symmetry; lambda_odd and lambda_even need Psi_1 at the
+same T_A at both rates, i.e. the points at -T~_A, which the mirror supplies from ``signs``), ``relax`` (the thick stripes of
 phi 0.5, T~_A = 60 with the torque suddenly weakened to 40, 20, 10), ``protocol`` (the striped
 phi 0.6, T~_A = 60 state with the torque switched to 0 and -60), ``extension`` (the
 planar-extension control at phi 0.6, T~_A = 60). The protocol stages start from the final state
@@ -49,7 +51,7 @@ STAGES = {
     "long": (["interactions.active_torque.torque=40,60,80", "system.phi=0.4"], ["run.strain=200"]),
     "long_03": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.3"], ["run.strain=300"]),
     "phase_07": (["interactions.active_torque.torque=20,60,110", "system.phi=0.7"], []),
-    # lambda_odd, lambda_even: the same points at -gammadot (MODEL.md section 6)
+    # the mirror check: the relative torque at -gammadot is the mirror image of the same point at +gammadot
     "reverse": (["interactions.active_torque.torque=20,60", "system.phi=0.5"], ["flow.rate=-1"]),
     # protocols from a finished point's final state (system.initial = its run directory)
     # (the state keeps its clock: 30 units of strain after the source's 100)

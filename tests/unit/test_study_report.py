@@ -105,14 +105,23 @@ def test_a_point_whose_width_still_changes_is_not_developed(report, tmp_path):
 
 
 def test_odd_and_even_parts_of_psi1(report, tmp_path):
-    """MODEL.md section 6: lambda_odd = (Psi1(+) - Psi1(-))/4, lambda_even = (Psi1(+) + Psi1(-))/4."""
-    plus = _point(report, tmp_path, 1, 10.0, 0.1, psi1=-3.0, rate=1.0)
-    minus = _point(report, tmp_path, 1, 10.0, 0.1, psi1=1.0, rate=-1.0)
-    rows = report.odd_even_rows(report.combine([plus, minus]))
+    """MODEL.md section 6: lambda_odd = (Psi1(+) - Psi1(-))/4, lambda_even = (Psi1(+) + Psi1(-))/4
+    with the same T_A at both rates; the scene's torque is relative to the rate, so the same T_A
+    at -gammadot is the relative torque -T~_A there, and without that run its mirror image
+    (+gammadot, -T~_A) stands for it."""
+    plus = _point(report, tmp_path, 1, 10.0, 0.1, psi1=-3.0, rate=1.0, torque=20.0)
+    minus = _point(report, tmp_path, 1, 10.0, 0.1, psi1=1.0, rate=-1.0, torque=-20.0)
+    decoy = _point(report, tmp_path, 2, 10.0, 0.1, psi1=-3.1, rate=-1.0, torque=20.0)  # the mirror of `plus`
+    rows = report.odd_even_rows(report.combine([plus, minus, decoy]))
     assert len(rows) == 1
-    phi, t, gamma, lo, lo_err, le, le_err = rows[0]
-    assert (lo, le, gamma) == (-1.0, -0.5, 1 / 20.0)
+    phi, t, gamma, lo, lo_err, le, le_err, how = rows[0]
+    assert (lo, le, gamma, how) == (-1.0, -0.5, 1 / 20.0, "run at -gammadot")
     assert lo_err == pytest.approx(0.25 * math.hypot(0.1, 0.1))
+    mirror = _point(report, tmp_path, 3, 10.0, 0.1, psi1=1.0, rate=1.0, torque=-20.0)
+    rows = report.odd_even_rows(report.combine([plus, mirror]))
+    assert [r[3:6:2] + (r[7],) for r in rows if r[1] == 20.0] == [(-1.0, -0.5, "mirror of +gammadot, -T~_A")]
+    checks = report.mirror_rows(report.combine([plus, decoy]))
+    assert ("Psi1", -3.0, -3.1) in [(r[2], r[3], r[5]) for r in checks]
 
 
 def test_alpha_from_the_leading_resistance_terms(report):
