@@ -566,15 +566,21 @@ def figure_odd_even(comb, out):
         return None
     fig, axs = _fig(6.5, 4)
     ax = axs[0, 0]
-    for k, phi in enumerate(sorted({r[0] for r in rows})):
-        sub = sorted(r for r in rows if r[0] == phi)
-        g = [r[2] for r in sub]
-        ax.errorbar(g, [r[3] for r in sub], yerr=[r[4] for r in sub], fmt="o-", color=f"C{k}", capsize=2,
-                    label=rf"$\lambda_{{odd}}$, $\phi={phi:g}$")
-        ax.errorbar(g, [r[5] for r in sub], yerr=[r[6] for r in sub], fmt="s--", color=f"C{k}", capsize=2,
-                    mfc="none", label=rf"$\lambda_{{even}}$, $\phi={phi:g}$")
+    k = 0
+    for phi in sorted({r[0] for r in rows}):
+        for sign, mk in ((1, "o"), (-1, "v")):
+            sub = sorted((r for r in rows if r[0] == phi and np.sign(r[1]) == sign), key=lambda r: r[2])
+            if not sub:
+                continue
+            g = [r[2] for r in sub]
+            lab = rf"$\phi={phi:g}$, $T_A {'>' if sign > 0 else '<'} 0$"
+            ax.errorbar(g, [r[3] for r in sub], yerr=[r[4] for r in sub], fmt=mk + "-", color=f"C{k}", capsize=2,
+                        label=r"$\lambda_{odd}$, " + lab)
+            ax.errorbar(g, [r[5] for r in sub], yerr=[r[6] for r in sub], fmt=mk + "--", color=f"C{k}", capsize=2,
+                        mfc="none", label=r"$\lambda_{even}$, " + lab)
+            k += 1
     ax.axhline(0, color="0.8", lw=0.8)
-    ax.set_xlabel(r"$	ilde\Gamma = \dot\gamma / (|T_A| / 6\pi\eta_0 a^3) = 1/|	ilde T_A|$")
+    ax.set_xlabel(r"$\tilde\Gamma = \dot\gamma / (|T_A| / 6\pi\eta_0 a^3) = 1/|\tilde T_A|$")
     ax.set_ylabel(r"$\lambda / \eta_0$")
     ax.legend(frameon=False, fontsize=7)
     return _save(fig, out, "odd_even")
