@@ -756,13 +756,24 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
         v, why = UNDECIDED, "needs points at T~_A and -T~_A"
     out.append(("Psi_1 is an imperfectly odd function of T~_A", v, why))
     # 7. weakening / reversing the torque re-randomizes; planar extension stays random
-    prot = [json.loads(p.read_text()) for p in sorted((data / "protocol").glob("*/summary.json"))]
+    def ended(stage):
+        out = []
+        for p in sorted((data / stage).glob("*/summary.json")):
+            sm = json.loads(p.read_text())
+            t = (((sm.get("scene") or {}).get("interactions") or {}).get("active_torque") or {}).get("torque")
+            out.append((t, bool((sm.get("stripes") or {}).get("striped"))))
+        return out
+
+    prot, relax = ended("protocol"), ended("relax")
+    relax_txt = ("; weakened from T~_A = " + f"{SOURCE_TORQUE:g} (stage relax): "
+                 + ", ".join(f"to {t:g} {'still striped' if st else 'not striped'}" for t, st in relax)) if relax else ""
     if prot:
-        rnd = [s for s in prot if not (s.get("stripes") or {}).get("striped")]
+        rnd = [t for t, st in prot if not st]
         v = CONFIRMED if len(rnd) == len(prot) else REFUTED
-        why = f"{len(rnd)} of {len(prot)} switched runs not striped at their end"
+        why = (f"switched to T~_A = {', '.join(f'{t:g}' for t, _ in prot)}: {len(rnd)} of {len(prot)} not striped "
+               "after 30 units of strain" + relax_txt)
     else:
-        v, why = UNDECIDED, "the torque-switch protocol has not been run at N = 3000"
+        v, why = UNDECIDED, "the switch to T~_A = 0 and -60 (stage protocol) has not been run at N = 3000" + relax_txt
     out.append(("Weakening or reversing the torque re-randomizes a striped state", v, why))
     ext = [c for c in comb if c.flow != "simple_shear"]
     if ext:
