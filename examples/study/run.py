@@ -46,6 +46,10 @@ STAGES = {
     "width_fit": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.5,0.4"], []),
     "width_more": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.3"], []),
     "width_seed2": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.5,0.4"], ["system.seed=2"]),
+    # the band count at one (phi, T~_A) differs between seeds (7 and 9 bands at T~_A 20, 6 and 4 at 40,
+    # phi 0.5): the width needs more seeds, and seed 1 of width_fit predates the saved series (no
+    # conservation width)
+    "width_seed3": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.5,0.4"], ["system.seed=3"]),
     "signs": (["interactions.active_torque.torque=0,-20,-60", "system.phi=0.5"], []),
     "phase_06": (["interactions.active_torque.torque=60,20,110", "system.phi=0.6"], []),
     "long": (["interactions.active_torque.torque=40,60,80", "system.phi=0.4"], ["run.strain=200"]),
