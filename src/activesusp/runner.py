@@ -433,8 +433,11 @@ def estimate(scene: Scene) -> dict:
     from n and the interactions it composes, before anything is built."""
     from .plugins import interaction_registry
 
-    n = scene.system.n if not scene.system.initial else None
-    if n is None:
+    n, phi = scene.system.n, scene.system.phi
+    if scene.system.initial:  # the state of a finished run: its N and phi from its summary
+        summ = _read_summary(Path(scene.system.initial))
+        n, phi = summ.get("n"), summ.get("phi", phi)
+    if not n:
         return {"bytes": None, "seconds_per_strain": None}
     reg = interaction_registry()
     classes = [reg[k] for k in scene.interactions]
@@ -452,7 +455,7 @@ def estimate(scene: Scene) -> dict:
             if callable(f):
                 t = abs(float(f(0.0, 0.0)))
                 break
-        spp *= (1.0 + t / 40.0) / 1.5 * math.exp(12.4 * (scene.system.phi - 0.5))
+        spp *= (1.0 + t / 40.0) / 1.5 * math.exp(12.4 * (phi - 0.5))
     return {"bytes": BASE_BYTES + BYTES_PER_PARTICLE[kind] * n, "seconds_per_strain": spp, "kind": kind}
 
 

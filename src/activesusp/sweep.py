@@ -308,7 +308,10 @@ def _cost(d: Path, scene: Scene) -> float:
 
     sps = estimate(scene).get("seconds_per_strain") or 0.0
     target = scene.run.strain if scene.run.strain is not None else scene.run.time
-    done = (_read_summary(d).get("strain" if scene.run.strain is not None else "time") or 0.0) if d.exists() else 0.0
+    clock = "strain" if scene.run.strain is not None else "time"
+    # a fresh point starts at its initial state's clock (system.initial keeps the run's clock)
+    start = (_read_summary(Path(scene.system.initial)).get(clock) or 0.0) if scene.system.initial else 0.0
+    done = (_read_summary(d).get(clock) or start) if d.exists() else start
     return float(sps * max((target or 0.0) - float(done), 0.0))
 
 

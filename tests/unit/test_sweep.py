@@ -196,3 +196,19 @@ def test_a_point_another_process_writes_is_left_alone(tmp_path):
         out = sweep(_scene(), grid, d)
         assert out["torque=0"]["action"] == "skip" and out["torque=20"]["action"] == "run"
     assert plan_point(d / "torque=0", _scene())[0] == "skip"  # completed, and free again
+
+
+def test_the_plan_of_a_point_that_starts_from_a_finished_run(tmp_path):
+    """system.initial keeps the source's clock: the cost is the estimate's s/strain (for the
+    source's N and phi) times the strain from the source's end to the target."""
+    from activesusp.runner import estimate
+
+    src = tmp_path / "src"
+    sweep(_scene(), parse_grid(["interactions.active_torque.torque=20"]), src)
+    source = src / "torque=20"
+    s0 = json.loads((source / "summary.json").read_text())["strain"]
+    scene = _scene().with_overrides([f"system.initial={source}", f"run.strain={s0 + 0.5}"])
+    (row,) = list_points(scene, parse_grid(["interactions.active_torque.torque=10"]), tmp_path / "p")
+    sps = estimate(scene.with_overrides(["interactions.active_torque.torque=10"]))["seconds_per_strain"]
+    assert sps > 0
+    assert row["next"] == "run" and row["cpu_s"] == pytest.approx(sps * 0.5)
