@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from activesusp.analysis.averaging import half_trend
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 DATA = ROOT / "docs" / "reproduction" / "data"
@@ -87,11 +89,7 @@ class Point:
             return math.nan
         start = self.stripes.get("window_start", 0.5 * self.strain)
         w = (s["strain"] >= start - 1e-9) & (s["striped"] > 0.5) & np.isfinite(s[key])
-        v = s[key][w]
-        if v.size < 4:
-            return math.nan
-        h = v.size // 2
-        return float(v[h:].mean() / v[:h].mean() - 1.0)
+        return half_trend(s[key][w])
 
     def profiles(self) -> dict | None:
         return _read_csv(self.path / "profiles.csv")

@@ -132,3 +132,11 @@ def test_mser_statistic_matches_its_definition():
         rest = z[k:]
         assert stat[k] == pytest.approx(np.sum((rest - rest.mean()) ** 2) / rest.size**2)
     assert stat.size == 21 and d == int(np.argmin(stat))
+
+
+def test_half_trend_is_the_drift_between_the_halves():
+    from activesusp.analysis.averaging import half_trend
+
+    assert half_trend([1.0, 1.0, 2.0, 2.0]) == 1.0
+    assert half_trend([2.0, 2.0, 2.0, 2.0, 2.0]) == 0.0  # odd length: the middle point joins the second half
+    assert math.isnan(half_trend([1.0, 2.0, 3.0]))

@@ -250,6 +250,18 @@ def blocking(y) -> BlockingResult:
     return BlockingResult(mean, err, err_err, tau, n, n_eff, level, converged, errs_a, nks_a)
 
 
+def half_trend(y) -> float:
+    """The drift of a series across its window: the mean of its second half over the mean of its
+    first, minus 1 (NaN for fewer than 4 points or a first-half mean of zero). A stationary
+    series keeps it within its noise; a growing one does not."""
+    v = np.asarray(y, dtype=np.float64)
+    if v.size < 4:
+        return math.nan
+    h = v.size // 2
+    first = v[:h].mean()
+    return float(v[h:].mean() / first - 1.0) if first != 0 else math.nan
+
+
 def block_average(y) -> BlockAverage:
     """Mean of a correlated series with its standard error by blocking.
 
@@ -315,5 +327,5 @@ def acf_error(y, c: float = 5.0) -> tuple[float, float]:
     return math.sqrt(2.0 * tau * float(x.var(ddof=1)) / x.size), tau
 
 
-__all__ = ["steady_start", "steady_window", "SteadyWindow", "mser", "block_average", "blocking", "BlockAverage", "BlockingResult",
+__all__ = ["half_trend", "steady_start", "steady_window", "SteadyWindow", "mser", "block_average", "blocking", "BlockAverage", "BlockingResult",
            "autocorrelation", "autocorr_time", "acf_error"]

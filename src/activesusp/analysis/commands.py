@@ -64,7 +64,7 @@ def microstructure(frames, start: float | None = None) -> dict:
     from .order import Hexatic
     from .profiles import edge_interior_spin
     from .frames import as_frame
-    from .stripes import Stripes, steady_stripes, stripe_onset, stripe_series
+    from .stripes import Stripes, long_wave_peak, steady_stripes, stripe_onset, stripe_series
 
     if not frames:
         raise ValueError("the trajectory holds no frames")
@@ -97,11 +97,9 @@ def microstructure(frames, start: float | None = None) -> dict:
     # the cell-agnostic check (any periodic cell, Kraynik-Reinelt included, where the lab y axis is
     # not a lattice direction and the y-profile measures above do not apply): the strongest
     # long-wave density mode in any direction, over the same window
-    from .stripes import long_wave_peak
-
     lw = [long_wave_peak(as_frame(f))[0] for f in stripe_frames]
     lwm, lwe, _ = block_average(lw)
-    shear_cell = all(abs(as_frame(f).box.h[1, 0]) < 1e-12 for f in stripe_frames[:1])
+    shear_cell = abs(as_frame(frames[-1]).box.h[1, 0]) < 1e-12  # a Lees-Edwards cell: h[1, 0] = 0
     stripes.update(long_wave_s=lwm, long_wave_s_err=lwe, shear_cell=bool(shear_cell))
     if not shear_cell:  # the y-profile has no meaning: the verdict is the long-wave peak's
         stripes["striped"] = bool(lwm >= Stripes().s_threshold)
@@ -130,19 +128,13 @@ def stripe_window(series: dict, start: float) -> tuple[float, float]:
     not before ``start``; ``trend`` = (mean of S over the window's second half) / (mean over its
     first half) - 1, which a steady band signal keeps within its noise (a few 10%) and a growing one
     does not."""
-    from .averaging import steady_start
+    from .averaging import half_trend, steady_start
 
     strain = np.asarray(series["strain"], float)
     sy = np.log10(np.maximum(np.asarray(series["s_y"], float), 1e-3))
     s0 = steady_start(strain, sy) if strain.size >= 4 else start
     s0 = float(max(start, s0 if math.isfinite(s0) else start))
-    w = strain >= s0 - 1e-9
-    ys = np.asarray(series["s_y"], float)[w]
-    if ys.size < 4:
-        return s0, math.nan
-    h = ys.size // 2
-    first, second = ys[:h].mean(), ys[h:].mean()
-    return s0, float(second / first - 1.0) if first > 0 else math.nan
+    return s0, half_trend(np.asarray(series["s_y"], float)[strain >= s0 - 1e-9])
 
 
 def merge_summary(directory, results: dict) -> dict:
