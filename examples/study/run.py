@@ -38,6 +38,7 @@ sys.path.insert(0, str(HERE))
 from report import main as report_main  # noqa: E402
 from save_results import main as save_results  # noqa: E402
 
+from activesusp.runner import _read_summary  # noqa: E402
 from activesusp.scene import Scene  # noqa: E402
 from activesusp.sweep import list_points, parse_grid, sweep  # noqa: E402
 
@@ -69,12 +70,7 @@ DATA = HERE.parent.parent / "docs" / "reproduction" / "data"
 
 def committed(stage: str, name: str, scene: Scene) -> bool:
     """The point's results are in the repository (save_results.py) at the scene's strain."""
-    import json
-
-    p = DATA / stage / name / "summary.json"
-    if not p.is_file():
-        return False
-    s = json.loads(p.read_text())
+    s = _read_summary(DATA / stage / name)
     target = scene.run.strain
     return s.get("status") == "completed" and (target is None or s.get("strain", 0.0) >= target * (1 - 1e-9))
 
@@ -96,7 +92,7 @@ def main(argv=None):
         runs = Path(args.runs or "runs/study") / stage
         if source:  # a protocol: starts from another stage's finished point
             src = runs.parent / source[0][0] / source[0][1]
-            done = (src / "summary.json").is_file() and '"status": "completed"' in (src / "summary.json").read_text()
+            done = _read_summary(src).get("status") == "completed"
             if not (done and (src / "checkpoint.npz").is_file()):
                 print(f"== {stage}: waits for {source[0][0]}/{source[0][1]} (its run directory {src} "
                       "holds no completed run yet: run that stage first, in the same session)")
