@@ -37,6 +37,7 @@ import numpy as np
 
 from ._kernels import fused as K
 from ._kernels.assembly import diagonal_solve
+from ._kernels.lubrication import N_FACTORS, pair_radius_factors
 from .box import Box
 
 
@@ -147,16 +148,18 @@ class FusedContactSteps:
         if not self.pairs:
             e3, ei = np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64)
             law = K.PairLaw(False, False, 0.0, 0.0, False, False, 0.0, 0.0, 0.0, 0.0, False, diag, 0.0)
-            fac = K.Factor(ei, ei, ei, ei, ei, ei, ei, ei, ei, e3, e3, e3, e3, e3, ei, ei, ei, np.zeros((0, 3)),
-                           np.zeros((0, 6, 6)), np.zeros(0), np.zeros(0))
+            fac = K.Factor(ei, ei, ei, ei, ei, ei, ei, ei, ei, ei, ei, e3, e3, e3, e3, e3, np.zeros((0, 3)),
+                           np.zeros((0, 6, 6)), np.zeros(0), np.zeros(0), np.zeros((0, N_FACTORS)))
             return law, fac
-        key = (n, ctx.pairs_version)
-        if self._factor is None or self._factor[0] != key:
+        key = (n, ctx.pairs_version, id(ctx.radius))
+        if self._factor is None or self._factor[0] != key or self._factor[2] is not ctx.radius:
             sym = BlockSymbolic(n, ctx.pi, ctx.pj)
-            fac = K.Factor(sym.perm, sym.pinv, sym.Ap, sym.Ai, sym.Apair, sym.Aflip, sym.parent, sym.Lp, sym.Li,
-                           sym.Lx, sym.Dinv, sym.Adiag, sym.Ax, sym.y, sym.mark, sym.stack, sym.order, sym.z,
-                           np.zeros((P, 6, 6)), np.empty(3 * n), np.empty(3 * n))
-            self._factor = (key, fac)
+            factors = (pair_radius_factors(ctx.pi, ctx.pj, np.ascontiguousarray(ctx.radius, dtype=np.float64))
+                       if self.lubrication is not None else np.zeros((0, N_FACTORS)))
+            fac = K.Factor(sym.perm, sym.pinv, sym.Ap, sym.Ai, sym.Apair, sym.Aflip, sym.Rp, sym.Rc, sym.Rs, sym.Lp,
+                           sym.Li, sym.Lx, sym.Dinv, sym.Adiag, sym.Ax, sym.y, sym.z,
+                           np.zeros((P, 6, 6)), np.empty(3 * n), np.empty(3 * n), factors)
+            self._factor = (key, fac, ctx.radius)
         c = self.contact
         lub = self.lubrication
         jo = c.spec.damping == "relaxation_time" and c.has_pair_resistance()

@@ -532,9 +532,9 @@ def particle_ordering(n, pi, pj) -> np.ndarray:
 
 class BlockSymbolic:
     """What a block factorization keeps while the pair list holds (one neighbour-list build):
-    the particle order, the permuted upper block pattern, the elimination tree and the column
-    pointers of L (:mod:`activesusp._kernels.blockldl`), and the work arrays of the numeric
-    factorization. Built in O(P log P) once per pattern."""
+    the particle order, the permuted upper block pattern, the elimination tree, the column
+    pointers and row patterns of L (:mod:`activesusp._kernels.blockldl`), and the work arrays
+    of the numeric factorization. Built in O(P log P) once per pattern."""
 
     def __init__(self, n, pi, pj):
         n = int(n)
@@ -546,16 +546,13 @@ class BlockSymbolic:
         self.pinv[self.perm] = np.arange(n, dtype=np.int64)
         self.Ap, self.Ai, self.Apair, self.Aflip = BL.block_pattern(n, pi, pj, self.pinv)
         self.parent, _, self.Lp = BL.block_etree(n, self.Ap, self.Ai)
+        self.Rp, self.Rc, self.Rs, self.Li = BL.block_rows(n, self.Ap, self.Ai, self.parent, self.Lp)
         nnz = int(self.Lp[-1])
-        self.Li = np.empty(nnz, dtype=np.int64)
         self.Lx = np.empty((nnz, 3, 3))
         self.Dinv = np.empty((n, 3, 3))
         self.Adiag = np.empty((n, 3, 3))
         self.Ax = np.empty((pi.shape[0], 3, 3))
         self.y = np.zeros((n, 3, 3))
-        self.mark = np.full(n, -1, dtype=np.int64)
-        self.stack = np.empty(n, dtype=np.int64)
-        self.order = np.empty(n, dtype=np.int64)
         self.z = np.empty((n, 3))
 
     @property
@@ -568,8 +565,8 @@ class BlockSymbolic:
         positive definite."""
         BL.assemble_blocks(diag, blocks, self.pi, self.pj, self.perm, self.pinv, self.Apair, self.Aflip,
                            self.Adiag, self.Ax)
-        return int(BL.block_factor(self.n, self.Ap, self.Ai, self.Adiag, self.Ax, self.parent, self.Lp, self.Li,
-                                   self.Lx, self.Dinv, self.y, self.mark, self.stack, self.order))
+        return int(BL.block_factor(self.n, self.Ap, self.Ai, self.Adiag, self.Ax, self.Rp, self.Rc, self.Rs, self.Lp,
+                                   self.Li, self.Lx, self.Dinv, self.y))
 
     def solve(self, b):
         x = np.empty(3 * self.n)

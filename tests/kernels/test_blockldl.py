@@ -89,7 +89,7 @@ def test_not_positive_definite_is_reported():
     sym = BlockSymbolic(n, pi, pj)
     k = sym.factor(diag, blocks)
     assert k >= 0
-    assert np.all(sym.mark == -1)  # the work arrays are left reusable
+    assert np.all(sym.y == 0.0)  # the work array is left reusable
     # the reference agrees that A is not SPD
     assert np.linalg.eigvalsh(dense_matrix(diag, blocks, pi, pj)).min() < 0
 

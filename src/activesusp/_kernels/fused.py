@@ -50,7 +50,7 @@ from .cells import pair_geometry, reduced_basis, wrapped_displacement2
 from .blockldl import assemble_blocks, block_factor, block_matvec, block_solve
 from .contact import (adapted_stiffness, advance_stretch, contact_springs, contact_stats, dashpot_rate, heun_stretch,
                       jo_dashpot_blocks, max_slip_speed, spring_rate)
-from .lubrication import lubrication_blocks
+from .lubrication import lubrication_blocks_factored
 
 STOP_BUDGET, STOP_GENERIC, STOP_TARGET, STOP_DUE = 0, 1, 2, 3
 #: the reason of a stop for a neighbour-list rebuild (the caller rebuilds and calls again)
@@ -126,7 +126,8 @@ def _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L
     blocks = fac.blocks
     blocks[:, :, :] = 0.0
     if law.lub:
-        lubrication_blocks(pi, pj, rij, dist, radius, law.delta, law.xi_max, L, blocks, F, T, law.skip_contact)
+        lubrication_blocks_factored(pi, pj, rij, dist, radius, fac.lub_factors, law.delta, law.xi_max, L, blocks,
+                                    F, T, law.skip_contact)
     if law.jo:
         cn = 4.0 * kn * law.t_n if law.t_n > 0.0 else law.cn0
         ct = 6.0 * kt * law.t_t if law.t_t > 0.0 else law.ct0
@@ -148,8 +149,8 @@ def _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L
         return False, 0.0
     # a NaN in a block reaches a pivot (not positive definite), an inf the residual: no scan
     assemble_blocks(law.diag, blocks, pi, pj, fac.perm, fac.pinv, fac.Apair, fac.Aflip, fac.Adiag, fac.Ax)
-    if block_factor(n, fac.Ap, fac.Ai, fac.Adiag, fac.Ax, fac.parent, fac.Lp, fac.Li, fac.Lx, fac.Dinv, fac.y,
-                    fac.mark, fac.stack, fac.order) >= 0:
+    if block_factor(n, fac.Ap, fac.Ai, fac.Adiag, fac.Ax, fac.Rp, fac.Rc, fac.Rs, fac.Lp, fac.Li, fac.Lx, fac.Dinv,
+                    fac.y) >= 0:
         return False, 0.0
     block_solve(n, fac.perm, fac.Lp, fac.Li, fac.Lx, fac.Dinv, b, delta, fac.z)
     r = fac.r
@@ -283,9 +284,10 @@ Report = namedtuple("Report", "prev_pos prev_h prev_clock out_i out_f")
 #: residual bound of DirectSolver
 PairLaw = namedtuple("PairLaw", "on lub delta xi_max skip_contact jo t_n t_t cn0 ct0 scaled diag check_tol")
 #: the block factorization of the listed pairs (solve.BlockSymbolic: its analysis and work
-#: arrays) with blocks (P, 6, 6), b and r (3N,) work arrays
-Factor = namedtuple("Factor", "perm pinv Ap Ai Apair Aflip parent Lp Li Lx Dinv Adiag Ax y mark stack order z "
-                              "blocks b r")
+#: arrays) with blocks (P, 6, 6), b and r (3N,) work arrays, and the pairs' lubrication radius
+#: factors (P, 17) (_kernels.lubrication.pair_radius_factors: constant while the list holds)
+Factor = namedtuple("Factor", "perm pinv Ap Ai Apair Aflip Rp Rc Rs Lp Li Lx Dinv Adiag Ax y z blocks b r "
+                              "lub_factors")
 
 
 @njit(cache=True)

@@ -139,6 +139,21 @@ def coefficients(a, b, g_sq, g_log):
     ``(k_x, k_y, be_i, be_j, c_ii, c_jj, c_ij, xg, yg, th_i, th_j, xm, ym, sh_i, sh_j)`` as
     returned by :func:`_pair_terms` after xi. The contact dashpot of the study's contact model
     (``_kernels.contact.jo_dashpot_blocks``) uses the same forms with its own factors."""
+    return scaled_coefficients(radius_factors(a, b), g_sq, g_log)
+
+
+#: the number of radius factors of one pair (:func:`radius_factors`)
+N_FACTORS = 17
+
+
+@njit(cache=True)
+def radius_factors(a, b):
+    """The radius-dependent factors of every coefficient of :func:`coefficients` (the
+    coefficient at ``g_sq = g_log = 1``): ``(k_x, k_y, be_i, be_j, c_ii, c_jj, c_ij, xg_i,
+    xg_j, yg_i, yg_j, yh_ii, yh_jj, yh_ij, yh_ji, xm, ym)``, each the last factor of its
+    coefficient's product, so :func:`scaled_coefficients` gives the coefficients bit for bit.
+    Constant while the pair list holds (the radii are fixed): the compiled step computes them
+    once per list build (:func:`pair_radius_factors`)."""
     s = a + b
     s2 = s * s
     s3 = s2 * s
@@ -146,30 +161,58 @@ def coefficients(a, b, g_sq, g_log):
     a2 = a * a
     b2 = b * b
     # A, B, C (JO sections 3-7): 6 pi eta0 a X^A_11, 4 pi eta0 a^2 Y^B_11, 8 pi eta0 a^3 Y^C_11, ...
-    k_x = 2.0 * ab * ab / s3 * g_sq
-    k_y = (4.0 / 15.0) * ab * (2.0 * a2 + ab + 2.0 * b2) / s3 * g_log
-    be_i = (2.0 / 15.0) * a * ab * (4.0 * a + b) / s2 * g_log
-    be_j = (2.0 / 15.0) * ab * b * (a + 4.0 * b) / s2 * g_log
-    c_ii = (8.0 / 15.0) * a2 * ab / s * g_log
-    c_jj = (8.0 / 15.0) * ab * b2 / s * g_log
-    c_ij = (2.0 / 15.0) * ab * ab / s * g_log
+    k_x = 2.0 * ab * ab / s3
+    k_y = (4.0 / 15.0) * ab * (2.0 * a2 + ab + 2.0 * b2) / s3
+    be_i = (2.0 / 15.0) * a * ab * (4.0 * a + b) / s2
+    be_j = (2.0 / 15.0) * ab * b * (a + 4.0 * b) / s2
+    c_ii = (8.0 / 15.0) * a2 * ab / s
+    c_jj = (8.0 / 15.0) * ab * b2 / s
+    c_ij = (2.0 / 15.0) * ab * ab / s
     # G (J92 eqs. 19b, 27b): pi eta0 (2a)^2 X^G_11 etc., n-convention of sphere i
-    xg_i = 2.0 * a * ab * ab / s3 * g_sq
-    xg_j = -2.0 * ab * ab * b / s3 * g_sq
-    yg_i = a * ab * (4.0 * a2 - ab + 7.0 * b2) / (15.0 * s3) * g_log
-    yg_j = -ab * b * (7.0 * a2 - ab + 4.0 * b2) / (15.0 * s3) * g_log
+    xg_i = 2.0 * a * ab * ab / s3
+    xg_j = -2.0 * ab * ab * b / s3
+    yg_i = a * ab * (4.0 * a2 - ab + 7.0 * b2) / (15.0 * s3)
+    yg_j = -ab * b * (7.0 * a2 - ab + 4.0 * b2) / (15.0 * s3)
     # H (J92 eq. 35b): pi eta0 (2a)^3 Y^H_11, pi eta0 s^3 Y^H_12, ...
-    yh_ii = 2.0 * a2 * ab * (2.0 * a - b) / (15.0 * s2) * g_log
-    yh_jj = 2.0 * ab * b2 * (2.0 * b - a) / (15.0 * s2) * g_log
-    yh_ij = ab * ab * (a + 7.0 * b) / (15.0 * s2) * g_log
-    yh_ji = ab * ab * (7.0 * a + b) / (15.0 * s2) * g_log
+    yh_ii = 2.0 * a2 * ab * (2.0 * a - b) / (15.0 * s2)
+    yh_jj = 2.0 * ab * b2 * (2.0 * b - a) / (15.0 * s2)
+    yh_ij = ab * ab * (a + 7.0 * b) / (15.0 * s2)
+    yh_ji = ab * ab * (7.0 * a + b) / (15.0 * s2)
     # M (J92 eqs. 48b, 64b): (20/3) pi eta0 a^3 X^M_11 + 2 (5/6) pi eta0 s^3 X^M_12 + ...
-    xm = (4.0 / 3.0) * (a2 * a2 * b2 + 2.0 * a2 * ab * b2 + a2 * b2 * b2) / s3 * g_sq
+    xm = (4.0 / 3.0) * (a2 * a2 * b2 + 2.0 * a2 * ab * b2 + a2 * b2 * b2) / s3
     ym = ((4.0 / 15.0) * a2 * ab * (a2 - ab + 4.0 * b2)
           + (2.0 / 15.0) * ab * ab * (7.0 * a2 - 10.0 * ab + 7.0 * b2)
-          + (4.0 / 15.0) * ab * b2 * (4.0 * a2 - ab + b2)) / s3 * g_log
-    return (k_x, k_y, be_i, be_j, c_ii, c_jj, c_ij, xg_i - xg_j, yg_i - yg_j,
-            2.0 * (yh_ii + yh_ji), 2.0 * (yh_jj + yh_ij), xm, ym, yh_ii + yh_ji, yh_ij + yh_jj)
+          + (4.0 / 15.0) * ab * b2 * (4.0 * a2 - ab + b2)) / s3
+    return (k_x, k_y, be_i, be_j, c_ii, c_jj, c_ij, xg_i, xg_j, yg_i, yg_j, yh_ii, yh_jj, yh_ij, yh_ji, xm, ym)
+
+
+@njit(cache=True)
+def scaled_coefficients(r, g_sq, g_log):
+    """:func:`coefficients` from the radius factors ``r`` (:func:`radius_factors`, a tuple or
+    a row of :func:`pair_radius_factors`): the 1/xi terms (k_x, xg, xm) times ``g_sq``, the
+    rest times ``g_log``."""
+    xg_i = r[7] * g_sq
+    xg_j = r[8] * g_sq
+    yg_i = r[9] * g_log
+    yg_j = r[10] * g_log
+    yh_ii = r[11] * g_log
+    yh_jj = r[12] * g_log
+    yh_ij = r[13] * g_log
+    yh_ji = r[14] * g_log
+    return (r[0] * g_sq, r[1] * g_log, r[2] * g_log, r[3] * g_log, r[4] * g_log, r[5] * g_log, r[6] * g_log,
+            xg_i - xg_j, yg_i - yg_j, 2.0 * (yh_ii + yh_ji), 2.0 * (yh_jj + yh_ij), r[15] * g_sq, r[16] * g_log,
+            yh_ii + yh_ji, yh_ij + yh_jj)
+
+
+@njit(cache=True)
+def pair_radius_factors(pi, pj, radius):
+    """:func:`radius_factors` of every listed pair: (P, N_FACTORS)."""
+    out = np.empty((pi.shape[0], N_FACTORS))
+    for p in range(pi.shape[0]):
+        r = radius_factors(radius[pi[p]], radius[pj[p]])
+        for q in range(N_FACTORS):
+            out[p, q] = r[q]
+    return out
 
 
 @njit(cache=True)
@@ -234,13 +277,37 @@ def lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, T
     model, LF_DEM: lubrication acts only for ``a_i + a_j < d``). The same flag in the other
     kernels of this module. Returns the number of active pairs.
     """
+    return _lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, T, skip_contact,
+                               np.empty((0, N_FACTORS)))
+
+
+@njit(cache=True)
+def lubrication_blocks_factored(pi, pj, rij, dist, radius, factors, delta, xi_max, L, blocks, F, T,
+                                skip_contact=False):
+    """:func:`lubrication_blocks` with the pairs' radius factors given (``factors`` (P,
+    N_FACTORS), :func:`pair_radius_factors` of the same list): bit for bit the same blocks,
+    without the ~30 divisions of each pair's coefficients (the compiled step: the factors are
+    computed once per list build)."""
+    return _lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, T, skip_contact, factors)
+
+
+@njit(cache=True)
+def _lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, T, skip_contact, factors):
+    given = factors.shape[0] > 0
     n_active = 0
     for p in range(pi.shape[0]):
         i = pi[p]
         j = pj[p]
-        terms = _pair_terms(radius[i], radius[j], dist[p], delta)
-        if terms[0] >= xi_max or (skip_contact and dist[p] - radius[i] - radius[j] < 0.0):
+        a, b = radius[i], radius[j]
+        xi = 2.0 * dist[p] / (a + b) - 2.0
+        if xi >= xi_max or (skip_contact and dist[p] - a - b < 0.0):
             continue
+        g_sq = 1.0 / (max(xi, 0.0) + delta)
+        g_log = max(log(g_sq), 0.0)  # as _pair_terms
+        if given:
+            terms = (xi,) + scaled_coefficients(factors[p], g_sq, g_log)
+        else:
+            terms = (xi,) + coefficients(a, b, g_sq, g_log)
         n_active += 1
         nx = rij[p, 0] / dist[p]
         ny = rij[p, 1] / dist[p]
