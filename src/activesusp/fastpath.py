@@ -143,22 +143,22 @@ class FusedContactSteps:
         of this step's pairs (the block analysis is redone when the list was rebuilt)."""
         from .solve import BlockSymbolic
 
-        n, P = ctx.n, ctx.pi.shape[0]
+        n = ctx.n
         diag = self._parts[1][3]
         if not self.pairs:
             e3, ei = np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64)
             law = K.PairLaw(False, False, 0.0, 0.0, False, False, 0.0, 0.0, 0.0, 0.0, False, diag, 0.0)
             fac = K.Factor(ei, ei, ei, ei, ei, ei, ei, ei, ei, ei, ei, e3, e3, e3, e3, e3, np.zeros((0, 3)),
-                           np.zeros((0, 6, 6)), np.zeros(0), np.zeros(0), np.zeros((0, N_FACTORS)))
+                           np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros((0, N_FACTORS)))
             return law, fac
         key = (n, ctx.pairs_version, id(ctx.radius))
         if self._factor is None or self._factor[0] != key or self._factor[2] is not ctx.radius:
             sym = BlockSymbolic(n, ctx.pi, ctx.pj)
             factors = (pair_radius_factors(ctx.pi, ctx.pj, np.ascontiguousarray(ctx.radius, dtype=np.float64))
                        if self.lubrication is not None else np.zeros((0, N_FACTORS)))
-            fac = K.Factor(sym.perm, sym.pinv, sym.Ap, sym.Ai, sym.Apair, sym.Aflip, sym.Rp, sym.Rc, sym.Rs, sym.Lp,
-                           sym.Li, sym.Lx, sym.Dinv, sym.Adiag, sym.Ax, sym.y, sym.z,
-                           np.zeros((P, 6, 6)), np.empty(3 * n), np.empty(3 * n), factors)
+            fac = K.Factor(sym.perm, sym.pinv, sym.Ap, sym.Ai, sym.pslot, sym.pflip, sym.Rp, sym.Rc, sym.Rs, sym.Lp,
+                           sym.Li, sym.Lx, sym.Dinv, sym.Adiag, sym.Ax, sym.y, sym.z, sym.w,
+                           np.empty(3 * n), np.empty(3 * n), factors)
             self._factor = (key, fac, ctx.radius)
         c = self.contact
         lub = self.lubrication

@@ -545,6 +545,7 @@ class BlockSymbolic:
         self.pinv = np.empty_like(self.perm)
         self.pinv[self.perm] = np.arange(n, dtype=np.int64)
         self.Ap, self.Ai, self.Apair, self.Aflip = BL.block_pattern(n, pi, pj, self.pinv)
+        self.pslot, self.pflip = BL.pair_slots(self.Apair, self.Aflip)
         self.parent, _, self.Lp = BL.block_etree(n, self.Ap, self.Ai)
         self.Rp, self.Rc, self.Rs, self.Li = BL.block_rows(n, self.Ap, self.Ai, self.parent, self.Lp)
         nnz = int(self.Lp[-1])
@@ -554,6 +555,7 @@ class BlockSymbolic:
         self.Ax = np.empty((pi.shape[0], 3, 3))
         self.y = np.zeros((n, 3, 3))
         self.z = np.empty((n, 3))
+        self.w = np.empty((n, 3))
 
     @property
     def nnz_L(self) -> int:

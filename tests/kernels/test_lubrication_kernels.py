@@ -8,7 +8,10 @@ kernel uses direct in-plane formulas. Small sizes: also runs under NUMBA_DISABLE
 import numpy as np
 import pytest
 
+from activesusp._kernels import blockldl as BL
+from activesusp._kernels.contact import jo_dashpot_assembled, jo_dashpot_blocks
 from activesusp._kernels.lubrication import (
+    lubrication_assembled,
     lubrication_blocks,
     lubrication_blocks_factored,
     pair_radius_factors,
@@ -98,6 +101,50 @@ def test_factored_blocks_are_the_blocks_bit_for_bit(seed, kind, skip_contact):
     assert n0 == n1 > 0
     for x, y in zip(a0, a1):
         np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.parametrize("seed,kind", CASES)
+def test_blocks_added_in_place_are_the_assembled_blocks(seed, kind):
+    """The compiled step adds the lubrication and contact-dashpot blocks straight into the
+    permuted block matrix; that matrix is the one assemble_blocks makes of the (P, 6, 6) blocks
+    (bit for bit), and its matvec (the residual check) is the dense A x."""
+    from activesusp.solve import BlockSymbolic
+    from activesusp.testing.reference_ldl import dense_matrix
+
+    rng = np.random.default_rng(70 + seed)
+    pi, pj, rij, dist, radius, L, dvec = scene(rng, 8, kind)
+    keep = rng.random(len(pi)) < 0.6  # a sparse pattern, both orientations in the permuted matrix
+    pi, pj, rij, dist = pi[keep], pj[keep], rij[keep], dist[keep]
+    P, N = len(pi), len(radius)
+    diag = np.zeros((N, 3, 3))
+    diag[:, 0, 0] = diag[:, 1, 1] = radius
+    diag[:, 2, 2] = 4.0 / 3.0 * radius ** 3
+    sym = BlockSymbolic(N, pi, pj)
+    assert set(sym.pflip) == {0, 1}
+    for jo in (False, True):
+        blocks, F0, T0 = np.zeros((P, 6, 6)), np.zeros((N, 2)), np.zeros(N)
+        Fa, Ta = np.zeros((N, 2)), np.zeros(N)
+        lubrication_blocks(pi, pj, rij, dist, radius, 1e-3, XI_MAX, L, blocks, F0, T0, jo)
+        BL.start_assembly(diag, sym.perm, sym.Adiag, sym.Ax)
+        lubrication_assembled(pi, pj, rij, dist, radius, pair_radius_factors(pi, pj, radius), 1e-3, XI_MAX, L,
+                              sym.pinv, sym.pslot, sym.pflip, sym.Adiag, sym.Ax, Fa, Ta, jo)
+        if jo:  # the study's contact model: the dashpot where lubrication skips the contacts
+            jo_dashpot_blocks(pi, pj, rij, dist, radius, 40.0, 6.9, L, blocks, F0, T0)
+            jo_dashpot_assembled(pi, pj, rij, dist, radius, 40.0, 6.9, L, sym.pinv, sym.pslot, sym.pflip,
+                                 sym.Adiag, sym.Ax, Fa, Ta)
+        Adiag, Ax = np.empty_like(sym.Adiag), np.empty_like(sym.Ax)
+        BL.assemble_blocks(diag, blocks, pi, pj, sym.perm, sym.pinv, sym.Apair, sym.Aflip, Adiag, Ax)
+        if jo:  # a pair in both sums in another order: round-off
+            np.testing.assert_allclose(sym.Adiag, Adiag, rtol=1e-14, atol=1e-14 * np.abs(Adiag).max())
+        else:
+            np.testing.assert_array_equal(sym.Adiag, Adiag)
+        np.testing.assert_array_equal(sym.Ax, Ax)
+        np.testing.assert_array_equal(Fa, F0)
+        np.testing.assert_array_equal(Ta, T0)
+        y = np.empty(3 * N)
+        BL.assembled_matvec(N, sym.perm, sym.Adiag, sym.Ap, sym.Ai, sym.Ax, dvec, y, sym.z, sym.w)
+        A = dense_matrix(diag, blocks, pi, pj)
+        close(y, A @ dvec, rtol=1e-13)
 
 
 @pytest.mark.parametrize("seed,kind", CASES)

@@ -141,6 +141,36 @@ def block_etree(n, Ap, Ai):
 
 
 @njit(cache=True)
+def pair_slots(Apair, Aflip):
+    """The inverse of :func:`block_pattern`'s slot map: ``(pslot, pflip)`` (P,), the slot of
+    each pair in ``Ax`` and whether its stored block is the transpose (the row particle is
+    ``pj``): what a kernel needs to add a pair block straight into the permuted matrix."""
+    P = Apair.shape[0]
+    pslot = np.empty(P, dtype=np.int64)
+    pflip = np.empty(P, dtype=np.int64)
+    for s in range(P):
+        pslot[Apair[s]] = s
+        pflip[Apair[s]] = Aflip[s]
+    return pslot, pflip
+
+
+@njit(cache=True)
+def start_assembly(diag, perm, Adiag, Ax):
+    """``Adiag`` = the one-body blocks in the permuted order, ``Ax`` = 0: the matrix before the
+    pair blocks are added into it (``lubrication_assembled``, ``jo_dashpot_assembled``)."""
+    n = diag.shape[0]
+    for q in range(n):
+        i = perm[q]
+        for a in range(3):
+            for b in range(3):
+                Adiag[q, a, b] = diag[i, a, b]
+    for s in range(Ax.shape[0]):
+        for a in range(3):
+            for b in range(3):
+                Ax[s, a, b] = 0.0
+
+
+@njit(cache=True)
 def assemble_blocks(diag, blocks, pi, pj, perm, pinv, Apair, Aflip, Adiag, Ax):
     """Values of the permuted block matrix: ``Adiag`` (N, 3, 3) the diagonal blocks (one-body
     ``diag`` plus the ii / jj parts of the pair blocks), ``Ax`` (P, 3, 3) the off-diagonal
@@ -394,3 +424,43 @@ def block_matvec(diag, blocks, pi, pj, x, y):
                 yj += B[b, 3 + a] * x[3 * i + b] + B[3 + a, 3 + b] * x[3 * j + b]
             y[3 * i + a] += yi
             y[3 * j + a] += yj
+
+
+@njit(cache=True)
+def assembled_matvec(n, perm, Adiag, Ap, Ai, Ax, x, y, z, w):
+    """y = A x from the permuted block matrix (``Adiag``, upper CSC ``Ap, Ai, Ax``): the residual
+    check of a matrix assembled in place. ``x``, ``y`` (3N,) interleaved in the original
+    particle order (as :func:`block_solve`), ``z``, ``w`` (N, 3) work."""
+    for q in range(n):
+        i = perm[q]
+        z[q, 0] = x[3 * i]
+        z[q, 1] = x[3 * i + 1]
+        z[q, 2] = x[3 * i + 2]
+    for k in range(n):
+        D = Adiag[k]
+        z0, z1, z2 = z[k, 0], z[k, 1], z[k, 2]
+        w[k, 0] = D[0, 0] * z0 + D[0, 1] * z1 + D[0, 2] * z2
+        w[k, 1] = D[1, 0] * z0 + D[1, 1] * z1 + D[1, 2] * z2
+        w[k, 2] = D[2, 0] * z0 + D[2, 1] * z1 + D[2, 2] * z2
+    for k in range(n):
+        z0, z1, z2 = z[k, 0], z[k, 1], z[k, 2]
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        for s in range(Ap[k], Ap[k + 1]):
+            r = Ai[s]
+            X = Ax[s]  # the block (row r, column k) and its transpose (row k, column r)
+            w[r, 0] += X[0, 0] * z0 + X[0, 1] * z1 + X[0, 2] * z2
+            w[r, 1] += X[1, 0] * z0 + X[1, 1] * z1 + X[1, 2] * z2
+            w[r, 2] += X[2, 0] * z0 + X[2, 1] * z1 + X[2, 2] * z2
+            a0 += X[0, 0] * z[r, 0] + X[1, 0] * z[r, 1] + X[2, 0] * z[r, 2]
+            a1 += X[0, 1] * z[r, 0] + X[1, 1] * z[r, 1] + X[2, 1] * z[r, 2]
+            a2 += X[0, 2] * z[r, 0] + X[1, 2] * z[r, 1] + X[2, 2] * z[r, 2]
+        w[k, 0] += a0
+        w[k, 1] += a1
+        w[k, 2] += a2
+    for q in range(n):
+        i = perm[q]
+        y[3 * i] = w[q, 0]
+        y[3 * i + 1] = w[q, 1]
+        y[3 * i + 2] = w[q, 2]

@@ -64,7 +64,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .lubrication import _block, coefficients
+from .lubrication import _block, _block_into, coefficients
 
 
 @njit(cache=True)
@@ -587,11 +587,29 @@ def jo_dashpot_blocks(pi, pj, rij, dist, radius, cn, ct, L, blocks, F, T):
     tangential factors (``4 k_n t_n`` or ``1/delta``; ``ln(1/delta)``, ``6 k_t t_t`` or 0);
     L (2, 2); blocks (P, 6, 6), F (N, 2), T (N,) accumulated in place.
     """
+    e = np.empty(0, dtype=np.int64)
+    _jo_dashpot(pi, pj, rij, dist, radius, cn, ct, L, blocks, F, T, False, e, e, e, blocks[:0, :3, :3],
+                blocks[:0, :3, :3])
+
+
+@njit(cache=True)
+def jo_dashpot_assembled(pi, pj, rij, dist, radius, cn, ct, L, pinv, pslot, pflip, Adiag, Ax, F, T):
+    """:func:`jo_dashpot_blocks` adding each pair block straight into the permuted block matrix
+    (``_kernels.lubrication.lubrication_assembled`` explains the arguments)."""
+    _jo_dashpot(pi, pj, rij, dist, radius, cn, ct, L, np.empty((0, 6, 6)), F, T, True, pinv, pslot, pflip, Adiag, Ax)
+
+
+@njit(cache=True)
+def _jo_dashpot(pi, pj, rij, dist, radius, cn, ct, L, blocks, F, T, assembled, pinv, pslot, pflip, Adiag, Ax):
     for p in range(pi.shape[0]):
         if dist[p] - radius[pi[p]] - radius[pj[p]] >= 0.0:
             continue
         i, j, ai, aj, co, nx, ny = _jo_pair(p, pi, pj, rij, dist, radius, cn, ct)
-        _block(co[0], co[1], co[2], co[3], co[4], co[5], co[6], nx, ny, blocks[p])
+        if assembled:
+            _block_into(co[0], co[1], co[2], co[3], co[4], co[5], co[6], nx, ny, Adiag, Ax, pinv[i], pinv[j],
+                        pslot[p], pflip[p])
+        else:
+            _block(co[0], co[1], co[2], co[3], co[4], co[5], co[6], nx, ny, blocks[p])
         fx, fy, ti, tj = _jo_strain(nx, ny, rij[p, 0], rij[p, 1], ai, aj, co[0], co[1], co[2], co[3], L)
         F[i, 0] += fx
         F[i, 1] += fy

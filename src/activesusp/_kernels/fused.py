@@ -47,10 +47,10 @@ from .policy import (MAX_ATTEMPTS, TILT_LIMIT, adaptive_dt, list_stale, predicti
                      remaining_time, retry_dt, shortens)
 from .cells import norm2 as _norm2
 from .cells import pair_geometry, reduced_basis, wrapped_displacement2
-from .blockldl import assemble_blocks, block_factor, block_matvec, block_solve
+from .blockldl import assembled_matvec, block_factor, block_solve, start_assembly
 from .contact import (adapted_stiffness, advance_stretch, contact_springs, contact_stats, dashpot_rate, heun_stretch,
-                      jo_dashpot_blocks, max_slip_speed, spring_rate)
-from .lubrication import lubrication_blocks_factored
+                      jo_dashpot_assembled, max_slip_speed, spring_rate)
+from .lubrication import lubrication_assembled
 
 STOP_BUDGET, STOP_GENERIC, STOP_TARGET, STOP_DUE = 0, 1, 2, 3
 #: the reason of a stop for a neighbour-list rebuild (the caller rebuilds and calls again)
@@ -123,15 +123,16 @@ def _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L
     residual above ``law.check_tol`` (the generic step then raises the diagnostic)."""
     n = radius.shape[0]
     P = pi.shape[0]
-    blocks = fac.blocks
-    blocks[:, :, :] = 0.0
+    # the pair blocks go straight into the permuted matrix (what assemble_blocks makes of them)
+    start_assembly(law.diag, fac.perm, fac.Adiag, fac.Ax)
     if law.lub:
-        lubrication_blocks_factored(pi, pj, rij, dist, radius, fac.lub_factors, law.delta, law.xi_max, L, blocks,
-                                    F, T, law.skip_contact)
+        lubrication_assembled(pi, pj, rij, dist, radius, fac.lub_factors, law.delta, law.xi_max, L, fac.pinv,
+                              fac.pslot, fac.pflip, fac.Adiag, fac.Ax, F, T, law.skip_contact)
     if law.jo:
         cn = 4.0 * kn * law.t_n if law.t_n > 0.0 else law.cn0
         ct = 6.0 * kt * law.t_t if law.t_t > 0.0 else law.ct0
-        jo_dashpot_blocks(pi, pj, rij, dist, radius, cn, ct, L, blocks, F, T)
+        jo_dashpot_assembled(pi, pj, rij, dist, radius, cn, ct, L, fac.pinv, fac.pslot, fac.pflip, fac.Adiag, fac.Ax,
+                             F, T)
     fn = np.empty(P)
     ft = np.empty((P, 2))
     contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, fn, ft, law.scaled)
@@ -148,13 +149,12 @@ def _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L
     if not math.isfinite(bn):
         return False, 0.0
     # a NaN in a block reaches a pivot (not positive definite), an inf the residual: no scan
-    assemble_blocks(law.diag, blocks, pi, pj, fac.perm, fac.pinv, fac.Apair, fac.Aflip, fac.Adiag, fac.Ax)
     if block_factor(n, fac.Ap, fac.Ai, fac.Adiag, fac.Ax, fac.Rp, fac.Rc, fac.Rs, fac.Lp, fac.Li, fac.Lx, fac.Dinv,
                     fac.y) >= 0:
         return False, 0.0
     block_solve(n, fac.perm, fac.Lp, fac.Li, fac.Lx, fac.Dinv, b, delta, fac.z)
     r = fac.r
-    block_matvec(law.diag, blocks, pi, pj, delta, r)
+    assembled_matvec(n, fac.perm, fac.Adiag, fac.Ap, fac.Ai, fac.Ax, delta, r, fac.z, fac.w)
     rn = 0.0
     xb = 0.0
     m = 0.0
@@ -283,11 +283,11 @@ Report = namedtuple("Report", "prev_pos prev_h prev_clock out_i out_f")
 #: t_t, else ct0), scaled springs, diag (N, 3, 3) the one-body resistance, check_tol the
 #: residual bound of DirectSolver
 PairLaw = namedtuple("PairLaw", "on lub delta xi_max skip_contact jo t_n t_t cn0 ct0 scaled diag check_tol")
-#: the block factorization of the listed pairs (solve.BlockSymbolic: its analysis and work
-#: arrays) with blocks (P, 6, 6), b and r (3N,) work arrays, and the pairs' lubrication radius
-#: factors (P, 17) (_kernels.lubrication.pair_radius_factors: constant while the list holds)
-Factor = namedtuple("Factor", "perm pinv Ap Ai Apair Aflip Rp Rc Rs Lp Li Lx Dinv Adiag Ax y z blocks b r "
-                              "lub_factors")
+#: the block factorization of the listed pairs (solve.BlockSymbolic: its analysis, the slot of
+#: each pair in the permuted matrix, and work arrays) with b and r (3N,) work arrays, and the
+#: pairs' lubrication radius factors (P, 17) (_kernels.lubrication.pair_radius_factors:
+#: constant while the list holds)
+Factor = namedtuple("Factor", "perm pinv Ap Ai pslot pflip Rp Rc Rs Lp Li Lx Dinv Adiag Ax y z w b r lub_factors")
 
 
 @njit(cache=True)

@@ -262,6 +262,64 @@ def _block(k_x, k_y, be_i, be_j, c_ii, c_jj, c_ij, nx, ny, out):
 
 
 @njit(cache=True)
+def _block_into(k_x, k_y, be_i, be_j, c_ii, c_jj, c_ij, nx, ny, Adiag, Ax, qi, qj, s, flip):
+    """Add the pair block of :func:`_block` straight into the permuted block matrix of
+    ``_kernels.blockldl`` (what ``assemble_blocks`` would make of it): the ii part into
+    ``Adiag[qi]``, the jj part into ``Adiag[qj]``, the ij part into ``Ax[s]`` (its transpose
+    when ``flip``: the row particle of slot s is j). The parts, from :func:`_block`::
+
+        ii = [[kxx, kxy, be_i t_x], [kxy, kyy, be_i t_y], [be_i t_x, be_i t_y, c_ii]]
+        jj = [[kxx, kxy, -be_j t_x], [kxy, kyy, -be_j t_y], [-be_j t_x, -be_j t_y, c_jj]]
+        ij = [[-kxx, -kxy, be_j t_x], [-kxy, -kyy, be_j t_y], [-be_i t_x, -be_i t_y, c_ij]]
+    """
+    tx = -ny
+    ty = nx
+    kxx = k_x * nx * nx + k_y * tx * tx
+    kxy = k_x * nx * ny + k_y * tx * ty
+    kyy = k_x * ny * ny + k_y * ty * ty
+    bix = be_i * tx
+    biy = be_i * ty
+    bjx = be_j * tx
+    bjy = be_j * ty
+    D = Adiag[qi]
+    D[0, 0] += kxx
+    D[0, 1] += kxy
+    D[1, 0] += kxy
+    D[1, 1] += kyy
+    D[0, 2] += bix
+    D[2, 0] += bix
+    D[1, 2] += biy
+    D[2, 1] += biy
+    D[2, 2] += c_ii
+    D = Adiag[qj]
+    D[0, 0] += kxx
+    D[0, 1] += kxy
+    D[1, 0] += kxy
+    D[1, 1] += kyy
+    D[0, 2] -= bjx
+    D[2, 0] -= bjx
+    D[1, 2] -= bjy
+    D[2, 1] -= bjy
+    D[2, 2] += c_jj
+    X = Ax[s]
+    X[0, 0] -= kxx
+    X[1, 1] -= kyy
+    X[0, 1] -= kxy
+    X[1, 0] -= kxy
+    X[2, 2] += c_ij
+    if flip == 0:
+        X[0, 2] += bjx
+        X[1, 2] += bjy
+        X[2, 0] -= bix
+        X[2, 1] -= biy
+    else:
+        X[2, 0] += bjx
+        X[2, 1] += bjy
+        X[0, 2] -= bix
+        X[1, 2] -= biy
+
+
+@njit(cache=True)
 def _pair_velocity(i, j, dvec, v):
     for c in range(3):
         v[c] = dvec[3 * i + c]
@@ -277,8 +335,9 @@ def lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, T
     model, LF_DEM: lubrication acts only for ``a_i + a_j < d``). The same flag in the other
     kernels of this module. Returns the number of active pairs.
     """
+    e = np.empty(0, dtype=np.int64)
     return _lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, T, skip_contact,
-                               np.empty((0, N_FACTORS)))
+                               np.empty((0, N_FACTORS)), False, e, e, e, blocks[:0, :3, :3], blocks[:0, :3, :3])
 
 
 @njit(cache=True)
@@ -288,11 +347,27 @@ def lubrication_blocks_factored(pi, pj, rij, dist, radius, factors, delta, xi_ma
     N_FACTORS), :func:`pair_radius_factors` of the same list): bit for bit the same blocks,
     without the ~30 divisions of each pair's coefficients (the compiled step: the factors are
     computed once per list build)."""
-    return _lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, T, skip_contact, factors)
+    e = np.empty(0, dtype=np.int64)
+    return _lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, T, skip_contact, factors,
+                               False, e, e, e, blocks[:0, :3, :3], blocks[:0, :3, :3])
 
 
 @njit(cache=True)
-def _lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, T, skip_contact, factors):
+def lubrication_assembled(pi, pj, rij, dist, radius, factors, delta, xi_max, L, pinv, pslot, pflip, Adiag, Ax, F, T,
+                          skip_contact=False):
+    """:func:`lubrication_blocks_factored` adding each pair block straight into the permuted
+    block matrix of ``_kernels.blockldl`` (``Adiag`` (N, 3, 3), ``Ax`` (P, 3, 3); ``pinv`` the
+    inverse particle order, ``pslot`` / ``pflip`` the slot of each pair in ``Ax`` and whether
+    its row is j: ``BlockSymbolic.pslot / pflip``), which is what ``assemble_blocks`` makes of
+    the blocks (tested): the compiled step's solve, without the (P, 6, 6) blocks and their
+    assembly."""
+    return _lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, np.empty((0, 6, 6)), F, T,
+                               skip_contact, factors, True, pinv, pslot, pflip, Adiag, Ax)
+
+
+@njit(cache=True)
+def _lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, T, skip_contact, factors,
+                        assembled, pinv, pslot, pflip, Adiag, Ax):
     given = factors.shape[0] > 0
     n_active = 0
     for p in range(pi.shape[0]):
@@ -311,8 +386,12 @@ def _lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, 
         n_active += 1
         nx = rij[p, 0] / dist[p]
         ny = rij[p, 1] / dist[p]
-        _block(terms[1], terms[2], terms[3], terms[4], terms[5], terms[6], terms[7],
-               nx, ny, blocks[p])
+        if assembled:
+            _block_into(terms[1], terms[2], terms[3], terms[4], terms[5], terms[6], terms[7], nx, ny, Adiag, Ax,
+                        pinv[i], pinv[j], pslot[p], pflip[p])
+        else:
+            _block(terms[1], terms[2], terms[3], terms[4], terms[5], terms[6], terms[7],
+                   nx, ny, blocks[p])
         fx, fy, ti, tj, _, _ = _strain_terms(nx, ny, L, terms[8], terms[9], terms[10], terms[11])
         F[i, 0] += fx
         F[i, 1] += fy
