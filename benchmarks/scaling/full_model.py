@@ -93,7 +93,8 @@ def segment(sim, strain):
 
 
 def floor(sim, reps=20):
-    """CPU s of one block factorization + one solve on the current matrix (median of reps)."""
+    """CPU s of one numeric block factorization + one triangular solve on the current matrix,
+    assembled (median of reps)."""
     cap = {}
     solver = DirectSolver("blockldl")
     orig = sim.solver
@@ -114,10 +115,11 @@ def floor(sim, reps=20):
     pi, pj, blocks = s._pairs()
     sym = BlockSymbolic(s.n, pi, pj)
     diag = np.ascontiguousarray(s.diag)
+    sym.factor(diag, blocks)  # the assembly, not timed: the compiled step adds its blocks in place
     out = []
     for _ in range(reps):
         c0 = time.process_time()
-        sym.factor(diag, blocks)
+        sym.factor_assembled()
         sym.solve(b)
         out.append(time.process_time() - c0)
     return statistics.median(out), sym.nnz_L, len(pi)

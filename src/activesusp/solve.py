@@ -567,6 +567,11 @@ class BlockSymbolic:
         positive definite."""
         BL.assemble_blocks(diag, blocks, self.pi, self.pj, self.perm, self.pinv, self.Apair, self.Aflip,
                            self.Adiag, self.Ax)
+        return self.factor_assembled()
+
+    def factor_assembled(self) -> int:
+        """Factor the values already in ``Adiag, Ax`` (what :meth:`factor` does after its
+        assembly; the compiled step adds its pair blocks there directly)."""
         return int(BL.block_factor(self.n, self.Ap, self.Ai, self.Adiag, self.Ax, self.Rp, self.Rc, self.Rs, self.Lp,
                                    self.Li, self.Lx, self.Dinv, self.y))
 
