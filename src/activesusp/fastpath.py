@@ -3,8 +3,8 @@
 :class:`FusedContactSteps` runs the common predictor-corrector step of a scene made of
 ``stokes_drag``, ``active_torque``, one ``normal_contact`` or ``frictional_contact`` (either
 contact model: springs with lubrication damping, or the study's dashpot with
-``damping = "relaxation_time"``) and optionally ``lubrication``, in simple shear at a constant
-rate or without flow, as the compiled loop :func:`activesusp._kernels.fused.pc_steps`:
+``damping = "relaxation_time"``) and optionally ``lubrication``, in simple shear or planar
+extension (Kraynik-Reinelt cells) at a constant rate, or without flow, as the compiled loop :func:`activesusp._kernels.fused.pc_steps`:
 
 * without pair resistance (the paper's contact-only ablation, excluded volume only) the
   solve is the diagonal one of the drag;
@@ -17,7 +17,7 @@ The arithmetic is that of the generic step (``activesusp.stepper``: the same ker
 same order, the same step policy of :mod:`activesusp._kernels.policy`; rejected predictions
 are retried in the loop as the generic step does). A neighbour-list rebuild ends a compiled
 call and the next call rebuilds the list by the generic step's rule (no generic step is
-needed); every other exceptional step (a Lees-Edwards reduction, the shortened last step, a
+needed); every other exceptional step (a Lees-Edwards or Kraynik-Reinelt reduction, the shortened last step, a
 predictor rejected 16 times, a failure, a failed solve) is left to the generic step, which
 handles and diagnoses it; so the trajectory agrees with the generic path to round-off
 (``tests/kernels/test_fused.py``) and every error message is the same.
@@ -42,10 +42,11 @@ from .box import Box
 
 
 def _flows():
+    from .flows.planar_extension import PlanarExtension
     from .flows.quiescent import Quiescent
     from .flows.simple_shear import SimpleShear
 
-    return SimpleShear, Quiescent
+    return SimpleShear, Quiescent, PlanarExtension
 
 
 def _roles(sim) -> list:
@@ -61,7 +62,7 @@ def ineligible(sim) -> str | None:
     if sim.integrator.integrator != "pc":
         return "the fused step is the predictor-corrector's (run.integrator = 'pc')"
     if type(sim.flow) not in flows:
-        return f"flow '{sim.flow.name}' (simple shear or no flow only)"
+        return f"flow '{sim.flow.name}' (simple shear, planar extension or no flow only)"
     if sim.protocols:
         return "a protocol changes the rate or the torque"
     if not isinstance(sim.solver, (DiagonalSolver, DirectSolver)):
@@ -98,6 +99,7 @@ class FusedContactSteps:
         self.contact = next(i for i, r in zip(sim.interactions, _roles(sim)) if r == "contact")
         self.frictional = bool(self.contact.frictional)
         self.quiescent = sim.flow.strain_increment(1.0, 1.0) == 0.0
+        self.extension = type(sim.flow) is _flows()[2]  # planar extension (Kraynik-Reinelt cells)
         self.chunk = int(min(2000, max(10, 2_000_000 // max(sim.state.n, 1))))
         #: fused steps taken, and how often the loop handed a step to the generic path, by reason
         self.steps = 0
@@ -221,7 +223,7 @@ class FusedContactSteps:
         integ = sim.integrator
         K.pc_steps(
             K.Particles(new.pos, new.image, new.angle, new.vel, new.omega, delta, h),
-            K.OneBody(st.radius, F0, T0, drag, float(ctx.rate)),
+            K.OneBody(st.radius, F0, T0, drag, float(ctx.rate), self.extension),
             K.Contact(ctx.pi, ctx.pj, stretch, k, self.frictional, mu, c.spec.stiffness == "auto",
                       float(c.target_overlap), target_stretch, float(c.kn_floor(ctx))),
             K.ListReference(nl.reference_positions, nl.reference_cell_inverse, float(nl.cutoff + nl.skin),

@@ -37,7 +37,7 @@ def scene(contact="frictional_contact", n=80, phi=0.5, torque=20.0, rate=1.0, ru
         inter["active_torque"] = {"torque_abs": torque}
     return Scene.from_dict({
         "system": {"n": n, "phi": phi, "seed": 3, **({"radii": radii} if radii else {})},
-        "flow": {"kind": "quiescent"} if flow == "quiescent" else {"kind": "simple_shear", "rate": rate},
+        "flow": {"kind": "quiescent"} if flow == "quiescent" else {"kind": flow or "simple_shear", "rate": rate},
         "interactions": inter, "run": {"time" if flow == "quiescent" else "strain": 1.0, **(run or {})},
     })
 
@@ -99,6 +99,17 @@ LUBRICATED = {
                                                          run={"slip_bound": False}, **STUDY),
 }
 CASES["friction mu=0.3, no slip bound"] = dict(contact="frictional_contact", mu=0.3, run={"slip_bound": False})
+#: planar extension (Kraynik-Reinelt cells; strain 1 crosses one period, 0.962: a reduction)
+EXTENSION = {
+    "planar extension, friction mu=1": dict(contact="frictional_contact", mu=1.0, flow="planar_extension"),
+    "planar extension, negative rate, torque -60": dict(contact="frictional_contact", mu=1.0, rate=-1.0,
+                                                        torque=-60.0, flow="planar_extension"),
+    "lubricated, the study's model, planar extension": dict(contact="frictional_contact", mu=1.0, lubrication={},
+                                                            flow="planar_extension", **STUDY),
+}
+LUBRICATED["lubricated, the study's model, planar extension"] = EXTENSION[
+    "lubricated, the study's model, planar extension"]
+CASES.update(EXTENSION)
 CASES.update(LUBRICATED)
 COVERED_WITHOUT_JIT = "lubricated, the study's contact model"
 
@@ -115,6 +126,24 @@ def test_fused_trajectory_matches_generic(case):
     assert_same_state(a, b, contact)
     # the fused loop took the steps (not the generic path throughout)
     assert a.fast_path.steps >= 0.8 * a.state.step, a.fast_path.handed_over
+
+
+def test_kraynik_reinelt_reduction_is_handed_over():
+    """Planar extension through a whole Kraynik-Reinelt period (Hencky strain 0.962): the step
+    that reaches it is the generic one (the cell is re-written and the images mapped there),
+    the rest compiled, and the trajectory is the generic path's to round-off."""
+    from activesusp.flows.planar_extension import PERIOD, cell_strain, is_kr_cell
+
+    a, b = pair(scene(mu=1.0, flow="planar_extension", n=60))
+    a.run(strain=1.1 * PERIOD)
+    b.run(strain=1.1 * PERIOD)
+    assert_same_state(a, b, "frictional_contact")
+    over = a.fast_path.handed_over
+    assert over.get("Kraynik-Reinelt reduction", 0) >= 1, over
+    assert a.fast_path.steps >= 0.9 * a.state.step
+    # the cell was reduced: a KR cell again, its strain back below a period
+    assert is_kr_cell(a.state.box.h)
+    assert abs(cell_strain(a.state.box.h)) < 0.2 * PERIOD
 
 
 def test_fused_with_fixed_dt_and_quiescent_flow():
@@ -259,7 +288,6 @@ def test_gap_monitor_sees_the_fused_steps():
     ({"system": {"n": 60, "phi": 0.5, "seed": 3, "radii": [1.0, 1.4]},
       "interactions": {"stokes_drag": {}, "frictional_contact": {"stiffness_scaling": "mean_radius"}}}, "mean radius"),
     ({"run": {"strain": 1.0, "integrator": "euler"}}, "predictor-corrector"),
-    ({"flow": {"kind": "planar_extension", "rate": 0.5}}, "planar_extension"),
     ({"flow": {"kind": "simple_shear", "rate": {"of": "strain", "kind": "steps", "at": [0, 1], "values": [1.0, -1.0]}}},
      "protocol"),
 ])

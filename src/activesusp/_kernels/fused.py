@@ -3,8 +3,8 @@
 A scene whose one-body resistance is the Stokes drag (``stokes_drag``), whose constant
 right-hand side is the one-body part (``active_torque`` without a protocol), with one contact
 law (``normal_contact`` / ``frictional_contact``: springs, with either no dashpot or the
-study's dashpot) and optionally ``lubrication``, in simple shear at a constant rate (or no
-flow). Without pair resistance the solve is diagonal (the contact-only scenes); with it
+study's dashpot) and optionally ``lubrication``, in simple shear or planar extension
+(Kraynik-Reinelt cells, ``OneBody.extension``) at a constant rate, or without flow. Without pair resistance the solve is diagonal (the contact-only scenes); with it
 (``PairLaw.on``: lubrication or the study's dashpot) it is the block LDL^T of
 :mod:`activesusp._kernels.blockldl` on the listed pairs. The generic :meth:`Simulation.step`
 spends most of its time in Python around its numba kernels (issues 6 and 13,
@@ -60,7 +60,9 @@ GENERIC_REASONS = {0: "", 1: "box too small for the pair range", 2: "neighbour l
                    4: "non-finite speed", 5: "step under dt_min", 6: "shortened last step", 7: "Lees-Edwards reduction",
                    8: "predicted overlap beyond the hard bound", 9: "non-finite predicted velocities or a failed solve",
                    10: "predictor rejected 16 times", 11: "overlap beyond the hard bound",
-                   12: "a pair moved more than the near-pair margin"}
+                   12: "a pair moved more than the near-pair margin", 13: "Kraynik-Reinelt reduction"}
+#: the Hencky strain period of the Kraynik-Reinelt cell (flows.planar_extension.PERIOD)
+KR_PERIOD = math.log((3.0 + math.sqrt(5.0)) / 2.0)
 
 
 @njit(cache=True)
@@ -74,11 +76,32 @@ def _inv2(h):
 
 
 @njit(cache=True)
-def _sheared(h, rate, dt):
-    """The simple-shear cell after dt: h[0, 1] += rate dt h[1, 1] (flows.SimpleShear.deform)."""
+def _sheared(h, rate, dt, extension=False):
+    """The cell after dt: simple shear h[0, 1] += rate dt h[1, 1] (flows.SimpleShear.deform),
+    or planar extension (``extension``) h -> diag(e^{rate dt}, e^{-rate dt}) h
+    (flows.PlanarExtension.deform, the same operations)."""
     out = h.copy()
-    out[0, 1] += rate * dt * h[1, 1]
+    if extension:
+        f = math.exp(rate * dt)
+        g = 1.0 / f
+        out[0, 0] = h[0, 0] * f
+        out[0, 1] = h[0, 1] * f
+        out[1, 0] = h[1, 0] * g
+        out[1, 1] = h[1, 1] * g
+    else:
+        out[0, 1] += rate * dt * h[1, 1]
     return out
+
+
+@njit(cache=True)
+def _needs_reduction(hd, extension):
+    """Whether the cell ``hd`` at the end of a step is one the flow reduces (flows.*.reduce):
+    the Lees-Edwards tilt beyond TILT_LIMIT, or the Kraynik-Reinelt cell strain
+    ``e = ln(|row 0| / |row 1|) / 2`` at a whole period (planar_extension.cell_strain)."""
+    if extension:
+        e = 0.5 * math.log(math.hypot(hd[0, 0], hd[0, 1]) / math.hypot(hd[1, 0], hd[1, 1]))
+        return int(e / KR_PERIOD) != 0
+    return abs(hd[0, 1]) > TILT_LIMIT * hd[0, 0]
 
 
 @njit(cache=True)
@@ -213,13 +236,13 @@ def _speed(pi, pj, rij, dist, radius, delta, L, slip, affine, vmax):
 
 
 @njit(cache=True)
-def _advance(pos, h, delta, dt, rate, wrapped, shift):
+def _advance(pos, h, delta, dt, rate, wrapped, shift, extension=False):
     """Positions after a predictor-corrector step of ``dt`` (Stepper._advance_positions):
     ``s = h^-1 x + h_mid^-1 Delta dt`` in the cell at mid-step, ``x = h_end s``, then wrapped
     into the end cell as Box.wrap does (``shift``: the image change). Returns the end cell."""
     hinv = _inv2(h)
-    mid = _inv2(_sheared(h, rate, 0.5 * dt))
-    hd = _sheared(h, rate, dt)
+    mid = _inv2(_sheared(h, rate, 0.5 * dt, extension))
+    hd = _sheared(h, rate, dt, extension)
     hdinv = _inv2(hd)
     for k in range(pos.shape[0]):
         x, y = pos[k, 0], pos[k, 1]
@@ -261,8 +284,9 @@ def _displacement_since(pos, h, s0_list):
 #: (N,), vel (N, 2), omega (N,), delta (3N,) the mean velocities of the last step, h (2, 2)
 Particles = namedtuple("Particles", "pos image angle vel omega delta h")
 #: the one-body part (constant without protocols): radius (N,), F0 (N, 2) / T0 (N,) the
-#: right-hand side, drag (N, 3) the diagonal resistance, rate
-OneBody = namedtuple("OneBody", "radius F0 T0 drag rate")
+#: right-hand side, drag (N, 3) the diagonal resistance, rate, extension (the flow: planar
+#: extension L = diag(rate, -rate) with Kraynik-Reinelt cells, else simple shear L_xy = rate)
+OneBody = namedtuple("OneBody", "radius F0 T0 drag rate extension")
 #: the contact law: the pairs pi, pj (P,), stretch (P, 2) aligned with them (updated in place),
 #: k (2,) = (k_n, k_t) (updated in place), frictional, mu, auto, the targets, floor (k_n's bound)
 Contact = namedtuple("Contact", "pi pj stretch k frictional mu auto target_overlap target_stretch floor")
@@ -315,7 +339,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
     taken, out_f[1] = the number of predictor retries (rejected predictions).
     """
     pos, image, angle, vel, omega, delta_out, h_io = particles
-    radius, F0, T0, drag, rate = one_body
+    radius, F0, T0, drag, rate, extension = one_body
     pi, pj, stretch_io, k_io, frictional, mu, auto, target_overlap, target_stretch, floor = contact
     s0_list, h0inv_list, r_list, skin = reference
     dt_fixed, max_displacement, dt_min, dt_max, max_overlap, slip_bound = control
@@ -324,7 +348,11 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
     prev_pos, prev_h, prev_clock, out_i, out_f = report
     n = pos.shape[0]
     L = np.zeros((2, 2))
-    L[0, 1] = rate
+    if extension:
+        L[0, 0] = rate
+        L[1, 1] = -rate
+    else:
+        L[0, 1] = rate
     omega_inf = 0.5 * (L[1, 0] - L[0, 1])
     lnorm = _norm2(L)
     a_max = radius.max()
@@ -428,11 +456,11 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
         reason = 0
         vmax_p = 0.0
         for attempt in range(MAX_ATTEMPTS):
-            hd = _sheared(h, rate, dt)
-            if not quiescent and abs(hd[0, 1]) > TILT_LIMIT * hd[0, 0]:
-                reason = 7  # a Lees-Edwards reduction in this step
+            hd = _sheared(h, rate, dt, extension)
+            if not quiescent and _needs_reduction(hd, extension):
+                reason = 13 if extension else 7  # a reduction of the cell in this step
                 break
-            hd = _advance(pos, h, delta, dt, rate, pos_p, shift_p)
+            hd = _advance(pos, h, delta, dt, rate, pos_p, shift_p, extension)
             hdinv = _inv2(hd)
             rij_p, dist_p = pair_geometry(pos_p, hd, hdinv, pi, pj)
             t_p = t + dt
@@ -483,7 +511,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
         # --- corrector ----------------------------------------------------------------------
         for q in range(3 * n):
             dmean[q] = 0.5 * (delta[q] + delta_p[q])
-        hd = _advance(pos, h, dmean, dt, rate, new_pos, shift)
+        hd = _advance(pos, h, dmean, dt, rate, new_pos, shift, extension)
         rij_n, dist_n = pair_geometry(new_pos, hd, hdinv, pi, pj)
         if frictional:
             xi_new = heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi_s, xi_p,
