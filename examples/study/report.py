@@ -776,7 +776,20 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
     ext = [c for c in comb if c.flow != "simple_shear"]
     if ext:
         v = CONFIRMED if not any(c.striped for c in ext) else REFUTED
-        why = "; ".join(f"{c.flow} phi {c.phi:g} T~_A {c.torque:g}: {'striped' if c.striped else 'not striped'}" for c in ext)
+        parts = []
+        for c in ext:
+            # the strongest long-wave mode in any direction (the verdict of a non-shear cell), against
+            # the stripe mode S(k*_y) of simple shear at the same phi and torque where it was run
+            txt = (f"{c.flow} phi {c.phi:g} T~_A {c.torque:g} (Hencky strain {c.strain:.3g}): "
+                   f"{'striped' if c.striped else 'not striped'}, strongest long-wave S = "
+                   f"{_fmt(*c.stripe('long_wave_s', False)[:2])}")
+            shear = [d for d in comb if d.flow == "simple_shear" and d.rate > 0 and d.phi == c.phi and d.torque == c.torque]
+            if shear:
+                d = shear[0]
+                txt += (f"; simple shear at the same phi and T~_A: {'striped' if d.striped else 'not striped'}, "
+                        f"S(k*_y) = {_fmt(*d.stripe('s_y', False)[:2])}")
+            parts.append(txt)
+        why = "; ".join(parts)
     else:
         v, why = UNDECIDED, "the planar-extension control (phi 0.6, T~_A 60) has not been run"
     out.append(("In planar extension the rotors stay randomly distributed", v, why))
@@ -802,7 +815,7 @@ def points_table(comb) -> list[str]:
             _fmt(c.stripe("count_matches_mode")[0], nd=2), _fmt(*c.stripe("width_conservation")[:2]), _fmt(*c.stripe("width_mode")[:2]),
             _fmt(*c.stripe("width")[:2]), _fmt(*c.stripe("width_mean")[:2]), _fmt(*c.stripe("gap")[:2]),
             _fmt(*c.stripe("phi_in")[:2], nd=2), _fmt(*c.rheo("eta")[:2]), _fmt(*c.rheo("eta_rot")[:2]),
-            _fmt(*c.rheo("Psi1")[:2]), _fmt(*c.z()[:2])]) + " |")
+            _fmt(*c.rheo("Psi1")[:2]) if c.flow == "simple_shear" else "-", _fmt(*c.z()[:2])]) + " |")
     return lines
 
 
