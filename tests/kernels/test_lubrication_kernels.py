@@ -13,7 +13,6 @@ from activesusp._kernels.contact import jo_dashpot_assembled, jo_dashpot_blocks
 from activesusp._kernels.lubrication import (
     lubrication_assembled,
     lubrication_blocks,
-    lubrication_blocks_factored,
     pair_radius_factors,
     lubrication_dissipation,
     lubrication_pair_forces,
@@ -77,30 +76,6 @@ def test_blocks_and_rhs_match_oracle(seed, kind):
     close(blocks - pre, rb)
     close(F - 1.0, rF)
     close(T - 1.0, rT)
-
-
-@pytest.mark.parametrize("seed,kind", CASES)
-@pytest.mark.parametrize("skip_contact", [False, True])
-def test_factored_blocks_are_the_blocks_bit_for_bit(seed, kind, skip_contact):
-    """The compiled step's variant (the radius factors computed once per list) writes the same
-    floating-point numbers as the plain kernel, which the oracle test above checks."""
-    rng = np.random.default_rng(50 + seed)
-    pi, pj, rij, dist, radius, L, _ = scene(rng, 8, kind)
-    P, N = len(pi), len(radius)
-    pre = rng.normal(size=(P, 6, 6))
-    out = []
-    for factored in (False, True):
-        blocks, F, T = pre.copy(), np.ones((N, 2)), np.ones(N)
-        if factored:
-            n = lubrication_blocks_factored(pi, pj, rij, dist, radius, pair_radius_factors(pi, pj, radius), 1e-3,
-                                            XI_MAX, L, blocks, F, T, skip_contact)
-        else:
-            n = lubrication_blocks(pi, pj, rij, dist, radius, 1e-3, XI_MAX, L, blocks, F, T, skip_contact)
-        out.append((n, blocks, F, T))
-    (n0, *a0), (n1, *a1) = out
-    assert n0 == n1 > 0
-    for x, y in zip(a0, a1):
-        np.testing.assert_array_equal(x, y)
 
 
 @pytest.mark.parametrize("seed,kind", CASES)

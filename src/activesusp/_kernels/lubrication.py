@@ -341,21 +341,11 @@ def lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, T
 
 
 @njit(cache=True)
-def lubrication_blocks_factored(pi, pj, rij, dist, radius, factors, delta, xi_max, L, blocks, F, T,
-                                skip_contact=False):
-    """:func:`lubrication_blocks` with the pairs' radius factors given (``factors`` (P,
-    N_FACTORS), :func:`pair_radius_factors` of the same list): bit for bit the same blocks,
-    without the ~30 divisions of each pair's coefficients (the compiled step: the factors are
-    computed once per list build)."""
-    e = np.empty(0, dtype=np.int64)
-    return _lubrication_blocks(pi, pj, rij, dist, radius, delta, xi_max, L, blocks, F, T, skip_contact, factors,
-                               False, e, e, e, blocks[:0, :3, :3], blocks[:0, :3, :3])
-
-
-@njit(cache=True)
 def lubrication_assembled(pi, pj, rij, dist, radius, factors, delta, xi_max, L, pinv, pslot, pflip, Adiag, Ax, F, T,
                           skip_contact=False):
-    """:func:`lubrication_blocks_factored` adding each pair block straight into the permuted
+    """:func:`lubrication_blocks` with the pairs' radius factors given (``factors`` (P,
+    N_FACTORS), :func:`pair_radius_factors` of the same list: the ~30 divisions of each pair's
+    coefficients done once per list build), adding each pair block straight into the permuted
     block matrix of ``_kernels.blockldl`` (``Adiag`` (N, 3, 3), ``Ax`` (P, 3, 3); ``pinv`` the
     inverse particle order, ``pslot`` / ``pflip`` the slot of each pair in ``Ax`` and whether
     its row is j: ``BlockSymbolic.pslot / pflip``), which is what ``assemble_blocks`` makes of
