@@ -175,12 +175,7 @@ def assemble_blocks(diag, blocks, pi, pj, perm, pinv, Apair, Aflip, Adiag, Ax):
     """Values of the permuted block matrix: ``Adiag`` (N, 3, 3) the diagonal blocks (one-body
     ``diag`` plus the ii / jj parts of the pair blocks), ``Ax`` (P, 3, 3) the off-diagonal
     upper blocks in the order of :func:`block_pattern` (the pair's ij part, or its transpose)."""
-    n = diag.shape[0]
-    for q in range(n):
-        i = perm[q]
-        for a in range(3):
-            for b in range(3):
-                Adiag[q, a, b] = diag[i, a, b]
+    start_assembly(diag, perm, Adiag, Ax)
     for p in range(pi.shape[0]):
         qi, qj = pinv[pi[p]], pinv[pj[p]]
         for a in range(3):
