@@ -338,3 +338,12 @@ def test_the_slip_bound_only_shortens_steps_and_both_paths_drop_it_alike(lubrica
     a.step()
     b.step()
     assert b.state.time - on.state.time >= (a.state.time - on.state.time) * (1 - 1e-12)
+
+
+def test_the_kernels_kr_period_is_the_flows():
+    """The compiled loop keeps its own copy of the Kraynik-Reinelt period (numba reads module
+    constants): it must be the flow's, or the loop would reduce at another strain."""
+    from activesusp._kernels.fused import KR_PERIOD
+    from activesusp.flows.planar_extension import PERIOD
+
+    assert KR_PERIOD == PERIOD
