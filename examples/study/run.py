@@ -24,6 +24,18 @@ contact model, strain 100) with its overrides, run by the resumable study driver
 (``activesusp sweep``: docs/studies.md) into ``--runs`` (default runs/study/<stage>); after each
 point its summary, scene and snapshot go to docs/reproduction/data/<stage>/<point>/ with the
 stage's manifest and table (examples/study/save_results.py), so a point is never computed twice.
+
+A point that does not finish within a session is parked: stop the drivers (SIGTERM: each run
+ends after its current step with a checkpoint), then
+
+    python examples/study/run.py --park --runs RUNS      # every stage's unfinished points
+
+packs each unfinished run directory (checkpoint, trajectory, log, scene, summary) into
+docs/reproduction/parked/<stage>/<point>.tar.xz, to be committed; a later session's driver
+unpacks it into its run directory and resumes it where it stopped (a point of several
+sessions' cost, e.g. phi 0.7, is run in pieces), and removes the archive once the point is
+saved. A protocol's source point keeps its final checkpoint with its saved results, so the
+protocol can start from it in any later session.
 """
 
 from __future__ import annotations
@@ -38,7 +50,8 @@ sys.path.insert(0, str(HERE))
 from report import main as report_main  # noqa: E402
 from save_results import main as save_results  # noqa: E402
 
-from activesusp.runner import _read_summary  # noqa: E402
+from activesusp.errors import SceneError  # noqa: E402
+from activesusp.runner import _read_summary, holds_run, pack_run, parked_summary, unpack_run  # noqa: E402
 from activesusp.scene import Scene  # noqa: E402
 from activesusp.sweep import list_points, parse_grid, sweep  # noqa: E402
 
@@ -66,6 +79,53 @@ STAGES = {
                                                                               "run.strain=60"]),
 }
 DATA = HERE.parent.parent / "docs" / "reproduction" / "data"
+PARKED = DATA.parent / "parked"
+
+
+def archive(stage: str, name: str) -> Path:
+    """Where an unfinished point's run directory is parked between sessions."""
+    return PARKED / stage / f"{name}.tar.xz"
+
+
+def sources(stage: str) -> list[str]:
+    """The points of ``stage`` that a protocol stage starts from (their checkpoints are saved)."""
+    return [src[0][1] for _, _, *src in STAGES.values() if src and src[0][0] == stage]
+
+
+def source_directory(runs: Path, stage: str, name: str) -> Path | None:
+    """A protocol's initial state: the source's run directory if it finished in this session,
+    else its saved results if they keep the final checkpoint; None if neither."""
+    for d in (runs.parent / stage / name, DATA / stage / name):
+        if _read_summary(d).get("status") == "completed" and (d / "checkpoint.npz").is_file():
+            return d
+    return None
+
+
+def park(stages, runs_base: Path) -> list[str]:
+    """Pack every unfinished run directory of ``stages`` into its archive (see the module's note);
+    returns the points that could not be packed (a live run)."""
+    failed = []
+    for stage in stages:
+        runs = runs_base / stage
+        for d in sorted(runs.iterdir()) if runs.is_dir() else ():
+            if not d.is_dir() or not holds_run(d):
+                continue
+            s = _read_summary(d)
+            if s.get("status") == "completed":
+                if not (DATA / stage / d.name / "summary.json").is_file():
+                    print(f"   {stage}/{d.name}: completed but not saved: run "
+                          f"`python examples/study/save_results.py {runs} --name {stage}`")
+                continue
+            a = archive(stage, d.name)
+            try:
+                pack_run(d, a)
+            except SceneError as e:  # a live run: not packed, the others still are
+                print(f"   {stage}/{d.name}: not parked: {e}", file=sys.stderr)
+                failed.append(f"{stage}/{d.name}")
+                continue
+            print(f"   {stage}/{d.name}: parked at strain {s.get('strain', 0.0):.4g} (status {s.get('status')}) "
+                  f"-> {a} ({a.stat().st_size / 1e6:.2f} MB)")
+    return failed
 
 
 def committed(stage: str, name: str, scene: Scene) -> bool:
@@ -77,33 +137,55 @@ def committed(stage: str, name: str, scene: Scene) -> bool:
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--stage", choices=list(STAGES), nargs="+", default=["width_fit"],
-                   help="one or more stages, run in the order given")
+    p.add_argument("--stage", choices=list(STAGES), nargs="+", default=None,
+                   help="one or more stages, run in the order given (default width_fit; --park: every stage)")
     p.add_argument("--runs", default=None, help="where the run directories go: RUNS/STAGE/POINT (default runs/study)")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--index", type=int, default=None)
     p.add_argument("--list", action="store_true", help="the plan of every stage, and exit")
+    p.add_argument("--park", action="store_true",
+                   help="pack the unfinished points of the stages (default: every stage) for a later session, and exit")
     args = p.parse_args(argv)
     base = Scene.load(HERE / "stripes.toml")
-    stages = list(STAGES) if args.list else args.stage
+    if args.park:
+        failed = park(args.stage or list(STAGES), Path(args.runs or "runs/study"))
+        if failed:
+            sys.exit(f"not parked (still running: stop them with SIGTERM and park again): {', '.join(failed)}")
+        return
+    stages = list(STAGES) if args.list else (args.stage or ["width_fit"])
     total = 0.0
     for stage in stages:
         grid_items, fixed, *source = STAGES[stage]
         runs = Path(args.runs or "runs/study") / stage
         if source:  # a protocol: starts from another stage's finished point
-            src = runs.parent / source[0][0] / source[0][1]
-            done = _read_summary(src).get("status") == "completed"
-            if not (done and (src / "checkpoint.npz").is_file()):
-                print(f"== {stage}: waits for {source[0][0]}/{source[0][1]} (its run directory {src} "
-                      "holds no completed run yet: run that stage first, in the same session)")
+            src = source_directory(runs, *source[0])
+            if src is None:
+                print(f"== {stage}: waits for {source[0][0]}/{source[0][1]} (neither its run directory "
+                      f"{runs.parent / source[0][0] / source[0][1]} nor its saved results hold its final checkpoint: "
+                      "run that point first)")
                 continue
             fixed = fixed + [f"system.initial={src.resolve()}"]
         scene = base.with_overrides(fixed) if fixed else base
         grid = parse_grid(grid_items)
         rows = list_points(scene, grid, runs)
+        if not args.list and any(archive(stage, r["name"]).is_file() and not holds_run(runs / r["name"])
+                                 for r in rows):
+            for r in rows:  # a point parked by an earlier session continues where it stopped
+                a = archive(stage, r["name"])
+                if a.is_file() and not holds_run(runs / r["name"]):
+                    s = unpack_run(a, runs / r["name"])
+                    print(f"   {r['name']}: unpacked from {a} (parked at strain {s.get('strain', 0.0):.4g})")
+            rows = list_points(scene, grid, runs)
         for r in rows:
-            if committed(stage, r["name"], scene.with_overrides([f"{k}={v}" for k, v in r["point"].items()])):
+            target = scene.with_overrides([f"{k}={v}" for k, v in r["point"].items()])
+            if committed(stage, r["name"], target):
                 r.update(status="saved", next="skip", cpu_s=0.0)
+                if archive(stage, r["name"]).is_file() and not args.list:
+                    archive(stage, r["name"]).unlink()  # saved: the parked run is no longer needed
+            elif archive(stage, r["name"]).is_file() and not holds_run(runs / r["name"]):
+                at = parked_summary(archive(stage, r["name"])).get("strain", 0.0)
+                left = max(0.0, 1.0 - at / target.run.strain) if target.run.strain else 1.0
+                r.update(status=f"parked@{at:.3g}", next="unpack, resume", cpu_s=r["cpu_s"] * left)
         cost = sum(r["cpu_s"] for r in rows)
         total += cost
         print(f"== {stage}: {len(rows)} points, ~{cost / 3600:.2g} CPU hours left ({runs})")
@@ -117,9 +199,14 @@ def main(argv=None):
             print(f"   {stage}: nothing left to run")
             continue
 
-        def saved(done, n, name, status, runs=runs, stage=stage):
+        def saved(done, n, name, status, runs=runs, stage=stage, rows=rows, scene=scene):
             print(f"[{done}/{n}] {name}: {status}", flush=True)
-            save_results([str(runs), "--name", stage])
+            save_results([str(runs), "--name", stage] + [f"--keep-checkpoint={n}" for n in sources(stage)])
+            for r in rows:
+                if archive(stage, r["name"]).is_file() and (DATA / stage / r["name"] / "summary.json").is_file() \
+                        and committed(stage, r["name"], scene.with_overrides(
+                            [f"{k}={v}" for k, v in r["point"].items()])):
+                    archive(stage, r["name"]).unlink()  # saved: the parked run is no longer needed
             report_main([])  # docs/reproduction.md always matches the committed data
 
         sweep(scene, grid, runs, workers=args.workers, analyze=True, index=todo, progress=saved)

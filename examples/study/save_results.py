@@ -14,9 +14,13 @@ session never recomputes them (issue 16). Per completed point, under
 - ``final.npz``: the last frame (positions, radii, velocities, spins, box) in float32, for
   snapshot figures coloured by any field;
 
-The checkpoint and the trajectory stay in the run directory (a few MB per point): within a
-session the driver resumes from them; a point to be run longer in a later session is a new
-stage with a larger ``run.strain`` (examples/study/run.py: ``long``).
+- ``checkpoint.npz``: only for the points named by ``--keep-checkpoint`` (a protocol stage's
+  source, examples/study/run.py): the final state, compressed, that the protocol starts from.
+
+The trajectory stays in the run directory (a few MB per point), and so does every other point's
+checkpoint: within a session the driver resumes from them; an unfinished point is parked for a
+later session (examples/study/run.py --park); a point to be run longer in a later session is a
+new stage with a larger ``run.strain`` (examples/study/run.py: ``long``).
 
 The study's manifest and collected table go beside them.
 
@@ -86,7 +90,16 @@ def _trajectory_products(run: Path, out: Path, start: float | None) -> None:
     tmp.replace(out / "final.npz")
 
 
-def save_point(run: Path, out: Path) -> bool:
+def _compressed_checkpoint(src: Path, dst: Path) -> None:
+    """The checkpoint's arrays unchanged (bit for bit), in a compressed archive."""
+    with np.load(src, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    tmp = dst.with_name(dst.stem + ".tmp.npz")
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(dst)
+
+
+def save_point(run: Path, out: Path, keep_checkpoint: bool = False) -> bool:
     """Save one completed, analyzed point; False (nothing written) otherwise."""
     summ = json.loads((run / "summary.json").read_text()) if (run / "summary.json").is_file() else {}
     if summ.get("status") != "completed" or "rheology" not in summ:
@@ -99,6 +112,8 @@ def save_point(run: Path, out: Path) -> bool:
         _rheology(run / "rheology.csv", out / "rheology.csv")
     if (run / "trajectory.gsd").is_file():
         _trajectory_products(run, out, summ.get("microstructure", {}).get("start"))
+    if keep_checkpoint and (run / "checkpoint.npz").is_file():
+        _compressed_checkpoint(run / "checkpoint.npz", out / "checkpoint.npz")
     return True
 
 
@@ -107,12 +122,15 @@ def main(argv=None):
     p.add_argument("study")
     p.add_argument("--name", default=None, help="the study's name under docs/reproduction/data (default: its directory's)")
     p.add_argument("--data", default=str(DATA), help="where the saved points go (default docs/reproduction/data)")
+    p.add_argument("--keep-checkpoint", action="append", default=[], metavar="POINT",
+                   help="also keep this point's final checkpoint (a protocol's initial state); repeatable")
     args = p.parse_args(argv)
     study = Path(args.study)
     out = Path(args.data) / (args.name or study.name)
     out.mkdir(parents=True, exist_ok=True)
     manifest = json.loads((study / "sweep.json").read_text())
-    saved = [name for name in manifest["points"] if save_point(study / name, out / name)]
+    saved = [name for name in manifest["points"]
+             if save_point(study / name, out / name, keep_checkpoint=name in args.keep_checkpoint)]
     # the manifest and table describe every point saved so far, this session's and earlier ones'
     old = json.loads((out / "sweep.json").read_text()) if (out / "sweep.json").is_file() else {"points": {}}
     merged = {**manifest, "points": {**old.get("points", {}), **manifest["points"]}}

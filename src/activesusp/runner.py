@@ -265,6 +265,97 @@ def writer_lock(directory: Path, command: str):
         os.close(fd)  # releases the lock
 
 
+# --- moving an unfinished run: one archive --------------------------------------------------
+#: what continues a run elsewhere (the snapshot is redrawn at the end)
+PACK_FILES = ("scene.toml", "trajectory.gsd", "rheology.csv", "checkpoint.npz", "summary.json")
+
+
+def pack_run(directory, archive) -> dict:
+    """Pack a run directory into one ``.tar.xz`` archive, to continue it on another machine or
+    in a later session (:func:`unpack_run`, then ``activesusp resume`` or the sweep's resume).
+
+    Packs the files that continue the run (:data:`PACK_FILES`: the checkpoint, the trajectory and
+    log it appends to, the scene and the summary); refuses a directory a live process writes (stop
+    it first: SIGTERM checkpoints it) or one without a checkpoint. The archive appears whole or
+    not at all (written beside, then renamed). Returns the run's summary."""
+    import tarfile
+
+    d, archive = Path(directory), Path(archive)
+    if is_being_written(d):
+        info = {}
+        with contextlib.suppress(OSError):
+            fd = os.open(d / LOCK_FILE, os.O_RDONLY)
+            info = _lock_info(fd)
+            os.close(fd)
+        raise RunDirectoryBusy(f"'{d}' is being written by process {info.get('pid', '?')}: stop it first (SIGTERM "
+                               "ends it after the current step with a checkpoint), then pack it; nothing was written")
+    if not (d / "checkpoint.npz").is_file() or not (d / "scene.toml").is_file():
+        raise SceneError(f"'{d}' holds no run to pack (it needs scene.toml and checkpoint.npz)")
+    archive.parent.mkdir(parents=True, exist_ok=True)
+    tmp = archive.with_name(archive.name + ".tmp")
+    try:
+        with tarfile.open(tmp, "w:xz") as tar:
+            for f in ("summary.json",) + tuple(f for f in PACK_FILES if f != "summary.json"):
+                if (d / f).is_file():  # the summary first: parked_summary reads it alone
+                    tar.add(d / f, arcname=f)
+        os.replace(tmp, archive)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+    return _read_summary(d)
+
+
+def parked_summary(archive) -> dict:
+    """The summary of a run packed by :func:`pack_run`, read without unpacking the rest."""
+    import tarfile
+
+    with tarfile.open(archive, "r:*") as tar:
+        m = tar.next()
+        if m is None or m.name != "summary.json":
+            return {}
+        try:
+            data = json.loads(tar.extractfile(m).read().decode())
+        except ValueError:
+            return {}
+    return data if isinstance(data, dict) else {}
+
+
+def unpack_run(archive, directory) -> dict:
+    """Unpack an archive of :func:`pack_run` into ``directory`` (which must not hold a run), ready
+    to resume; returns the run's summary. Only the run's own files are taken from the archive (no
+    paths, no links); the directory appears with all of them or not at all."""
+    import shutil
+    import tarfile
+    import tempfile
+
+    archive, d = Path(archive), Path(directory)
+    if d.exists() and holds_run(d):
+        raise SceneError(f"'{d}' already holds a run: resume it, or remove it before unpacking '{archive}'")
+    d.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{d.name}.", dir=d.parent))
+    try:
+        with tarfile.open(archive, "r:*") as tar:
+            members = tar.getmembers()
+            bad = [m.name for m in members if m.name not in PACK_FILES or not m.isfile()]
+            if bad:
+                raise SceneError(f"'{archive}' is not a packed run: it holds {bad} (a packed run holds only "
+                                 f"{', '.join(PACK_FILES)})")
+            names = {m.name for m in members}
+            if not {"scene.toml", "checkpoint.npz"} <= names:
+                raise SceneError(f"'{archive}' is not a packed run: it lacks scene.toml or checkpoint.npz")
+            tar.extractall(tmp, filter="data")
+        if d.exists():  # an empty directory (or one with a stale lock): take its place
+            for f in d.iterdir():
+                if f.name == LOCK_FILE and not is_being_written(d):
+                    f.unlink()
+            d.rmdir()
+        os.replace(tmp, d)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return _read_summary(d)
+
+
 # --- what a resume may change --------------------------------------------------------------
 def _flatten(d, prefix=""):
     out = {}
