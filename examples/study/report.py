@@ -49,8 +49,8 @@ WIDTHS = {"width_conservation": "conservation (the study's: phi L = phi_in N_s L
 WIDTH_TREND_MAX = 0.1
 #: the torque of the striped state the relax stage starts from (run.py: width_seed2 T~_A = 60)
 SOURCE_TORQUE = 60.0
-STEADY_STAGES = ("width_fit", "width_more", "width_seed2", "signs", "phase_06", "phase_07", "long", "reverse",
-                 "extension")
+STEADY_STAGES = ("width_fit", "width_more", "width_seed2", "width_seed3", "signs", "phase_06", "phase_07", "long",
+                 "long_03", "reverse", "extension")
 
 
 # ----------------------------------------------------------------------------------- data
@@ -701,7 +701,7 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
         narrower = [r for r in pairs if r[6] < r[5]]
         v = CONFIRMED if len(fewer) == len(pairs) and len(narrower) == len(pairs) else (
             REFUTED if not fewer and not narrower else UNDECIDED)
-        why = "; ".join(f"T~_A {t:g}: phi {a.phi:g} -> {b.phi:g}, m* {ma:g} -> {mb:g}, gap {_fmt(ga)} -> {_fmt(gb)} a"
+        why = "; ".join(f"T~_A {t:g}: phi {a.phi:g} -> {b.phi:g}, m* {ma:.3g} -> {mb:.3g}, gap {_fmt(ga)} -> {_fmt(gb)} a"
                         for t, a, b, ma, mb, ga, gb in pairs)
     else:
         v, why = UNDECIDED, "no torque with striped points at two phi"

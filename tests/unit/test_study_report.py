@@ -136,3 +136,13 @@ def test_alpha_from_the_leading_resistance_terms(report):
     assert al["alpha"] == pytest.approx(2 * (L / 6) / (4 * L / 15 - 4 / 3))
     assert al["alpha_plus"] == pytest.approx(2 * (L / 6) / (4 * L / 15 + 4 / 3))
     assert report.theory_width(al["alpha"], 0.0) == pytest.approx(2 * (1 - al["alpha"] / 3))
+
+
+def test_every_steady_stage_of_the_driver_is_read_by_the_report(report):
+    """A stage the driver runs from a random start must be one the report reads as a steady
+    state; the protocol stages (relax, protocol: from another point's final state) have their
+    own readers. A stage missing here would be computed and committed, then silently ignored."""
+    run = _module("run")
+    steady = {name for name, (_, _, *source) in run.STAGES.items() if not source}
+    assert steady - set(report.STEADY_STAGES) == set()
+    assert set(report.STEADY_STAGES) - set(run.STAGES) == set()
