@@ -15,7 +15,8 @@ switched off or reversed); ``reverse/<point>/`` (runs at -gammadot, for lambda_o
 
 Seeds. Points that differ only in the seed are combined: the mean over seeds, with the error
 the larger of the standard error over seeds and the in-run block errors' root mean square over
-sqrt(n); one seed keeps its in-run error. Where a point was also run longer (stage ``long``),
+sqrt(n); one seed keeps its in-run error. The widths computed from the band count (QUANTIZED)
+carry the box's quantization error in quadrature with the in-run one (quantization_error). Where a point was also run longer (stage ``long``),
 only the longest run counts.
 """
 
@@ -49,6 +50,20 @@ WIDTHS = {"width_conservation": "conservation (the study's: phi L = phi_in N_s L
 WIDTH_TREND_MAX = 0.1
 #: the torque of the striped state the relax stage starts from (run.py: width_seed2 T~_A = 60)
 SOURCE_TORQUE = 60.0
+#: the widths computed from the band count N_s = m* (an integer: the box holds whole bands)
+QUANTIZED = ("width_conservation", "width_mode")
+
+
+def quantization_error(width: float, m: float) -> float:
+    """The standard error a periodic box adds to a width computed from its band count m: the box
+    holds only whole bands, so a natural period lambda shows as L_y / m with m = L_y / lambda
+    rounded, and the width (proportional to 1/m) is known to a relative +-1/(2m), a uniform
+    error of standard deviation ``width / (m sqrt(12))`` (e.g. 1.5 a for 4.5 bands of 24 a).
+    The in-run block error misses it (m* is constant over a steady window); seeds sample it
+    only by chance."""
+    return abs(width) / (m * math.sqrt(12.0))
+
+
 STEADY_STAGES = ("width_fit", "width_more", "width_seed2", "width_seed3", "signs", "phase_06", "phase_07", "long",
                  "long_03", "reverse", "extension")
 
@@ -185,7 +200,11 @@ class Combined:
         def get(p):
             if striped_only and not p.stripes.get("striped"):
                 return None, None
-            return p.stripes.get(key), p.stripes.get(f"{key}_err")
+            v, e = p.stripes.get(key), p.stripes.get(f"{key}_err")
+            m = p.stripes.get("mode")
+            if key in QUANTIZED and v is not None and m and math.isfinite(v) and math.isfinite(m) and m > 0:
+                e = math.hypot(e if e is not None and math.isfinite(e) else 0.0, quantization_error(v, m))
+            return v, e
         return self.value(get)
 
     def rheo(self, key):
@@ -271,8 +290,9 @@ def fit_width(comb, key, phi_range=(0.3, 0.5)):
         return None
     t, w, e = (np.array(x) for x in zip(*rows))
     e = np.where(np.isfinite(e) & (e > 0), e, np.nanmax(e[np.isfinite(e)]) if np.isfinite(e).any() else 1.0)
-    # in-run block errors underestimate the scatter between points (one seed; the box's
-    # quantization): the covariance is scaled by the reduced chi^2 when it exceeds 1
+    # the errors are the seed-combined ones (with the box's quantization for the m*-based widths,
+    # quantization_error); where they still underestimate the scatter between points, the
+    # covariance is scaled by the reduced chi^2 when it exceeds 1
     p, cov = linear_fit(t, w, e)
     chi2 = float(np.sum(((w - (p[0] * t + p[1])) / e) ** 2) / max(len(t) - 2, 1))
     cov = cov * max(chi2, 1.0)
@@ -913,7 +933,7 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
         L.append(f"| {claim} | **{v}** | {why} |")
     L += ["", "## Stripe width against the torque", "", _img(figs, "width", "L_s against T~_A"), "",
           "Each panel is one width definition (docs/analysis.md); points are striped points (the S(k_y) verdict "
-          "in most of the window), error bars the seed-combined errors; the line is a weighted linear fit over "
+          "in most of the window), error bars the seed-combined errors (for the conservation and mode widths, which divide by the band count, with the box's quantization in quadrature: width / (m* sqrt(12)), report.py's quantization_error); the line is a weighted linear fit over "
           "0.3 <= phi <= 0.5 (covariance scaled by the reduced chi^2 where it exceeds 1), the dotted line the "
           "theory of MODEL.md section 8.", "",
           "| definition | slope (a per unit T~_A) | intercept (a) | reduced chi^2 | points |", "|---|---|---|---|---|"]

@@ -146,3 +146,15 @@ def test_every_steady_stage_of_the_driver_is_read_by_the_report(report):
     steady = {name for name, (_, _, *source) in run.STAGES.items() if not source}
     assert steady - set(report.STEADY_STAGES) == set()
     assert set(report.STEADY_STAGES) - set(run.STAGES) == set()
+
+
+def test_the_quantization_error_is_the_spread_of_a_whole_band_count(report):
+    """A natural period lambda in a box of height L_y shows as L_y / m, m = L_y / lambda rounded:
+    over natural periods that round to the same m, the spread of the measured width about the
+    natural one is the quantization error (to first order in 1/m)."""
+    rng = np.random.default_rng(4)
+    L_y = 120.0
+    for m in (4, 8):
+        x = rng.uniform(m - 0.5, m + 0.5, 200_000)  # L_y / lambda
+        err = L_y / m - L_y / x
+        assert report.quantization_error(L_y / m, m) == pytest.approx(err.std(), rel=2.0 / m ** 2 + 0.01)
