@@ -840,30 +840,38 @@ def points_table(comb) -> list[str]:
 
 
 def remaining(data) -> list[str]:
-    from run import STAGES, committed  # the driver's own plan
+    from run import STAGES, committed, measured_costs, measured_rate, sources_to_rerun  # the driver's own plan
 
     from activesusp.runner import estimate
     from activesusp.scene import Scene
     from activesusp.sweep import parse_grid, points
 
     base = Scene.load(HERE / "stripes.toml")
+    costs = measured_costs()
+    rerun = sources_to_rerun(base, None)  # from the committed data alone
+
+    def rate(sc):  # the driver's cost: the measured s/strain of similar saved points, else the model
+        r, _ = measured_rate(sc, costs) if not sc.system.initial else (None, "")
+        return r or estimate(sc).get("seconds_per_strain") or 0.0
+
     out = []
     total = 0.0
     for stage, (grid_items, fixed, *source) in STAGES.items():
         scene = base.with_overrides(fixed) if fixed else base
-        todo = [(n, sc) for n, sc in points(scene, parse_grid(grid_items)) if not committed(stage, n, sc)]
-        # the driver's cost model (runner.estimate, measured s/particle-strain): one core, whole runs
-        hours = sum((estimate(sc).get("seconds_per_strain") or 0.0) * (sc.run.strain or 0.0) for _, sc in todo) / 3600
+        todo = [(n, sc) for n, sc in points(scene, parse_grid(grid_items))
+                if not committed(stage, n, sc) or (stage, n) in rerun]
+        hours = sum(rate(sc) * (sc.run.strain or 0.0) for _, sc in todo) / 3600
         total += hours
-        todo = [n for n, _ in todo]
-        if todo:
-            after = (f", from the final state of {source[0][0]}/{source[0][1]}: run in the session that runs "
-                     f"{source[0][0]}, e.g. `--stage {source[0][0]} {stage}`") if source else ""
-            out.append(f"- `{stage}` (~{hours:.2g} CPU hours): {', '.join(todo)} "
+        names = [n + (" (again: a protocol needs its final state)" if (stage, n) in rerun else "") for n, _ in todo]
+        if names:
+            after = (f", from the final state of {source[0][0]}/{source[0][1]}"
+                     + (f", which was saved without it: `--stage {source[0][0]} {stage}` runs it again first"
+                        if tuple(source[0]) in rerun else "")) if source else ""
+            out.append(f"- `{stage}` (~{hours:.2g} CPU hours): {', '.join(names)} "
                        f"(`python examples/study/run.py --stage {stage} --workers 2`{after})")
     if out:
-        out.append(f"- in all ~{total:.2g} CPU hours by the driver's cost model (runner.estimate); "
-                   "a relax or protocol stage also needs its source point's run directory")
+        out.append(f"- in all ~{total:.2g} CPU hours at the measured cost of the saved points (wall s/strain "
+                   "at one run per core; runner.estimate scaled to them where no similar point was run)")
     return out
 
 

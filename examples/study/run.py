@@ -1,7 +1,7 @@
 """The study's driver (issue 16): the grid in the order of its value, resumable across
 sessions, every finished point's compact results saved into the repository as it completes.
 
-    python examples/study/run.py --list                     # the plan: points, status, CPU hours
+    python examples/study/run.py --list                     # the plan: points, status, CPU hours (measured)
     python examples/study/run.py --stage width_fit --workers 2
     python examples/study/run.py --stage width_fit --index 3   # one point (a cluster array task)
 
@@ -17,7 +17,13 @@ same T_A at both rates, i.e. the points at -T~_A, which the mirror supplies from
 phi 0.5, T~_A = 60 with the torque suddenly weakened to 40, 20, 10), ``protocol`` (the striped
 phi 0.6, T~_A = 60 state with the torque switched to 0 and -60), ``extension`` (the
 planar-extension control at phi 0.6, T~_A = 60). The protocol stages start from the final state
-of their source point's run directory, so they run in the session that ran the source.
+of their source point (its run directory, or its saved results, which keep the final checkpoint);
+a source saved without it (before sources kept it) is run again while its protocol waits.
+
+The plan's cost of a point (``--list``, and before each point starts) is the measured wall time
+per unit strain of the saved points (one run per core): at the same point, else linear in the
+torque between the torques measured at the same phi, else runner.estimate's model scaled to the
+measurements at the nearest phi (``measured_rate``).
 A point whose results are committed (docs/reproduction/data/<stage>/<point>/summary.json at the
 scene's strain) is "saved" and never run again, whatever the run directories hold. Every point is examples/study/stripes.toml (N = 3000, the study's
 contact model, strain 100) with its overrides, run by the resumable study driver
@@ -92,10 +98,11 @@ def sources(stage: str) -> list[str]:
     return [src[0][1] for _, _, *src in STAGES.values() if src and src[0][0] == stage]
 
 
-def source_directory(runs: Path, stage: str, name: str) -> Path | None:
+def source_directory(runs: Path | None, stage: str, name: str) -> Path | None:
     """A protocol's initial state: the source's run directory if it finished in this session,
-    else its saved results if they keep the final checkpoint; None if neither."""
-    for d in (runs.parent / stage / name, DATA / stage / name):
+    else its saved results if they keep the final checkpoint; None if neither (``runs`` None:
+    the saved results only)."""
+    for d in ((runs.parent / stage / name,) if runs is not None else ()) + (DATA / stage / name,):
         if _read_summary(d).get("status") == "completed" and (d / "checkpoint.npz").is_file():
             return d
     return None
@@ -128,6 +135,91 @@ def park(stages, runs_base: Path) -> list[str]:
     return failed
 
 
+def _torque(scene_dict: dict) -> float | None:
+    t = ((scene_dict.get("interactions") or {}).get("active_torque") or {}).get("torque")
+    return abs(float(t)) if isinstance(t, (int, float)) else None
+
+
+def measured_costs() -> list[tuple]:
+    """(N, phi, |T~_A|, flow kind, s/strain) of every saved point (its summary's own clock: wall
+    seconds per unit strain, the drivers running one point per core)."""
+    out = []
+    for f in sorted(DATA.glob("*/*/summary.json")):
+        s = _read_summary(f.parent)
+        sc = s.get("scene") if isinstance(s.get("scene"), dict) else {}
+        t, rate = _torque(sc), s.get("seconds_per_strain")
+        if s.get("status") == "completed" and t is not None and rate and s.get("n") and s.get("phi"):
+            out.append((int(s["n"]), float(s["phi"]), t, (sc.get("flow") or {}).get("kind", "simple_shear"),
+                        float(rate)))
+    return out
+
+
+def measured_rate(scene: Scene, costs: list[tuple]) -> tuple[float | None, str]:
+    """Seconds per unit strain of ``scene`` from the saved points' measured costs: the median at
+    the same (N, phi, |T~_A|, flow); else linear in |T~_A| between (or beyond) the two nearest
+    torques measured at that N, phi and flow (at least half the nearest one's); else
+    runner.estimate scaled by the measured / estimated ratio at the nearest phi (the model's
+    shape, the machine's scale). (None, "") without any measurement."""
+    from activesusp.runner import estimate
+
+    n, phi = scene.system.n, scene.system.phi
+    if scene.system.initial:
+        summ = _read_summary(Path(scene.system.initial))
+        n, phi = summ.get("n", n), summ.get("phi", phi)
+    t = _torque(scene.to_dict())
+    t = 0.0 if t is None else t
+    flow = scene.flow.kind
+    same = [(tt, r) for nn, ph, tt, fl, r in costs if nn == n and abs(ph - phi) < 1e-9 and fl == flow]
+    exact = sorted(r for tt, r in same if abs(tt - t) < 1e-9)
+    if exact:
+        return exact[len(exact) // 2], "measured"
+    by_t = {}
+    for tt, r in same:
+        by_t.setdefault(tt, []).append(r)
+    ts = sorted(by_t)
+    if len(ts) >= 2:
+        near = sorted(ts, key=lambda x: abs(x - t))[:2]
+        (t0, t1) = sorted(near)
+        r0, r1 = (sorted(by_t[x])[len(by_t[x]) // 2] for x in (t0, t1))
+        r = r0 + (r1 - r0) * (t - t0) / (t1 - t0)
+        return max(r, 0.5 * (r0 if abs(t - t0) < abs(t - t1) else r1)), "from the measured torques"
+    est = estimate(scene).get("seconds_per_strain")
+    if not est:
+        return None, ""
+    ratios = []
+    for nn, ph, tt, fl, r in costs:
+        if nn != n:
+            continue
+        sc = scene.with_overrides([f"system.phi={ph}", f"interactions.active_torque.torque={tt}"]) \
+            if scene.interactions.get("active_torque") is not None and not scene.system.initial else None
+        e = estimate(sc).get("seconds_per_strain") if sc is not None else None
+        if e:
+            ratios.append((abs(ph - phi), r / e))
+    if not ratios:
+        return None, ""
+    d0 = min(d for d, _ in ratios)
+    near = sorted(x for d, x in ratios if d == d0)
+    return est * near[len(near) // 2], "model x measured ratio"
+
+
+def sources_to_rerun(base: Scene, runs_base: Path | None) -> set[tuple[str, str]]:
+    """The (stage, point) sources whose final state a protocol stage still needs but which were
+    saved without it (before sources kept their checkpoint) and have no finished run directory:
+    the driver runs them again (their saved results are replaced by the rerun's, now with the
+    checkpoint). ``runs_base`` None: from the saved results alone (the report)."""
+    from activesusp.sweep import points
+
+    out = set()
+    for stage, (grid_items, fixed, *source) in STAGES.items():
+        runs = runs_base / stage if runs_base is not None else None
+        if not source or source_directory(runs, *source[0]) is not None:
+            continue
+        scene = base.with_overrides(fixed) if fixed else base
+        if any(not committed(stage, n, sc) for n, sc in points(scene, parse_grid(grid_items))):
+            out.add(tuple(source[0]))
+    return out
+
+
 def committed(stage: str, name: str, scene: Scene) -> bool:
     """The point's results are in the repository (save_results.py) at the scene's strain."""
     s = _read_summary(DATA / stage / name)
@@ -154,15 +246,20 @@ def main(argv=None):
         return
     stages = list(STAGES) if args.list else (args.stage or ["width_fit"])
     total = 0.0
+    costs = measured_costs()
+    rerun = sources_to_rerun(base, Path(args.runs or "runs/study"))
     for stage in stages:
         grid_items, fixed, *source = STAGES[stage]
         runs = Path(args.runs or "runs/study") / stage
         if source:  # a protocol: starts from another stage's finished point
             src = source_directory(runs, *source[0])
+            if src is None and tuple(source[0]) not in rerun:
+                print(f"== {stage}: every point saved")
+                continue
             if src is None:
                 print(f"== {stage}: waits for {source[0][0]}/{source[0][1]} (neither its run directory "
                       f"{runs.parent / source[0][0] / source[0][1]} nor its saved results hold its final checkpoint: "
-                      "run that point first)")
+                      f"run that point first: `--stage {source[0][0]} {stage}` runs it again, then this stage)")
                 continue
             fixed = fixed + [f"system.initial={src.resolve()}"]
         scene = base.with_overrides(fixed) if fixed else base
@@ -178,7 +275,16 @@ def main(argv=None):
             rows = list_points(scene, grid, runs)
         for r in rows:
             target = scene.with_overrides([f"{k}={v}" for k, v in r["point"].items()])
-            if committed(stage, r["name"], target):
+            if r["cpu_s"]:  # the strain left (sweep's estimate) at the measured rate of similar points
+                from activesusp.runner import estimate
+                model = estimate(target).get("seconds_per_strain")
+                rate, how = measured_rate(target, costs)
+                if rate and model:
+                    r["cpu_s"] = r["cpu_s"] / model * rate
+                    r["how"] = how
+            if (stage, r["name"]) in rerun and r["next"] in ("run", "rerun", "resume"):
+                r.update(status="saved", next=f"{r['next']} (a protocol needs its final state)")
+            elif committed(stage, r["name"], target):
                 r.update(status="saved", next="skip", cpu_s=0.0)
                 if archive(stage, r["name"]).is_file() and not args.list:
                     archive(stage, r["name"]).unlink()  # saved: the parked run is no longer needed
@@ -191,7 +297,8 @@ def main(argv=None):
         print(f"== {stage}: {len(rows)} points, ~{cost / 3600:.2g} CPU hours left ({runs})")
         for r in rows:
             print(f"   {r['index']:3d} {r['name']:32s} {r['status']:11s} next: {r['next']}"
-                  + (f" ~{r['cpu_s'] / 60:.3g} CPU min" if r["cpu_s"] else ""))
+                  + (f" ~{r['cpu_s'] / 60:.3g} CPU min" + (f" ({r['how']})" if r.get("how") else " (model)")
+                     if r["cpu_s"] else ""))
         if args.list:
             continue
         todo = [r["index"] for r in rows if r["next"] != "skip" and (args.index is None or r["index"] == args.index)]

@@ -173,3 +173,27 @@ def test_a_protocol_source_keeps_its_final_checkpoint_bit_for_bit(runs, tmp_path
     (tmp_path / "checkpoint.npz").replace(saved / "checkpoint.npz")
     assert driver.source_directory(tmp_path / "runs" / "protocol", "phase_06", "torque=60_phi=0.6") == saved
     assert driver.sources("phase_06") == ["torque=60_phi=0.6"] and driver.sources("width_fit") == []
+
+
+def test_a_source_saved_without_its_final_state_is_run_again_while_its_protocol_waits(runs, tmp_path, monkeypatch):
+    _, base = runs
+    driver = _module("run")
+    monkeypatch.setattr(driver, "DATA", tmp_path / "data")
+    study = Scene.load(STUDY / "stripes.toml")
+    done = json.loads((base / "whole" / "summary.json").read_text())
+
+    def commit(stage, name, strain, checkpoint=False):
+        d = tmp_path / "data" / stage / name
+        d.mkdir(parents=True, exist_ok=True)
+        (d / "summary.json").write_text(json.dumps({**done, "strain": strain}))
+        if checkpoint:
+            (d / "checkpoint.npz").write_bytes((base / "whole" / "checkpoint.npz").read_bytes())
+
+    commit("phase_06", "torque=60_phi=0.6", 100.0)  # saved before sources kept their final state
+    commit("width_seed2", "torque=60_phi=0.5", 100.0)
+    for t in (40, 20, 10):  # relax: every point saved, so its source is not needed again
+        commit("relax", f"torque={t}", 130.0)
+    commit("protocol", "torque=0", 130.0)  # protocol: torque=-60 still to run
+    assert driver.sources_to_rerun(study, tmp_path / "runs") == {("phase_06", "torque=60_phi=0.6")}
+    commit("phase_06", "torque=60_phi=0.6", 100.0, checkpoint=True)  # once it keeps it: nothing to rerun
+    assert driver.sources_to_rerun(study, tmp_path / "runs") == set()

@@ -158,3 +158,27 @@ def test_the_quantization_error_is_the_spread_of_a_whole_band_count(report):
         x = rng.uniform(m - 0.5, m + 0.5, 200_000)  # L_y / lambda
         err = L_y / m - L_y / x
         assert report.quantization_error(L_y / m, m) == pytest.approx(err.std(), rel=2.0 / m ** 2 + 0.01)
+
+
+def test_the_plan_costs_a_point_from_the_measured_points_nearest_it():
+    """The driver's cost per unit strain: the measured one at the same point, linear in the torque
+    between measured torques at the same phi, else the model scaled by the measured / modelled
+    ratio at the nearest phi (a machine twice as slow as the model doubles every estimate)."""
+    from activesusp.runner import estimate
+    from activesusp.scene import Scene
+
+    run = _module("run")
+    base = Scene.load(STUDY / "stripes.toml")
+    at = lambda phi, t: base.with_overrides([f"system.phi={phi}", f"interactions.active_torque.torque={t}"])  # noqa: E731
+    costs = [(3000, 0.5, 20.0, "simple_shear", 10.0), (3000, 0.5, 20.0, "simple_shear", 12.0),
+             (3000, 0.5, 20.0, "simple_shear", 11.0), (3000, 0.5, 60.0, "simple_shear", 20.0),
+             (3000, 0.6, 60.0, "simple_shear", 2.0 * estimate(at(0.6, 60.0))["seconds_per_strain"])]
+    assert run.measured_rate(at(0.5, 20.0), costs) == (11.0, "measured")  # the median of three
+    r, how = run.measured_rate(at(0.5, 40.0), costs)
+    assert (r, how) == (pytest.approx(15.5), "from the measured torques")  # halfway, medians 11 and 20
+    r, _ = run.measured_rate(at(0.5, 100.0), costs)
+    assert r == pytest.approx(11.0 + 9.0 * 80.0 / 40.0)  # extrapolated along the same line
+    r, how = run.measured_rate(at(0.7, 20.0), costs)
+    assert how == "model x measured ratio"
+    assert r == pytest.approx(2.0 * estimate(at(0.7, 20.0))["seconds_per_strain"])  # phi 0.6 is nearest
+    assert run.measured_rate(at(0.5, 20.0), []) == (None, "")
