@@ -30,35 +30,21 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from full_model import FULL, build  # noqa: E402
+from full_model import FULL, build, capture  # noqa: E402
 
 from activesusp._kernels import blockldl as BL  # noqa: E402
-from activesusp.solve import BlockSymbolic, DirectSolver  # noqa: E402
+from activesusp.solve import BlockSymbolic  # noqa: E402
 
 STALE = (1, 2, 4, 8, 16)
 TOLS = (1e-8, 1e-10, 1e-12)
 
 
-def capture(sim):
+def capture_state(sim):
     """The generic solve's (diag, pair blocks, pairs, rhs) at the current state."""
-    solver, orig, cap = DirectSolver("blockldl"), sim.solver, {}
-
-    class Grab:
-        check_tol = orig.check_tol
-
-        def solve(self, system, rhs, x0=None):
-            cap["s"], cap["b"] = system, rhs
-            return solver.solve(system, rhs, x0)
-
-    sim.solver = Grab()
-    try:
-        sim.instantaneous()
-    finally:
-        sim.solver = orig
-    s = cap["s"]
+    s, b = capture(sim)
     pi, pj, blocks = s._pairs()
     return dict(diag=np.ascontiguousarray(s.diag), blocks=np.array(blocks), pi=pi.copy(), pj=pj.copy(),
-                b=np.array(cap["b"], dtype=np.float64), step=sim.steps_run)
+                b=b.copy(), step=sim.steps_run)
 
 
 def on_union(states):
@@ -119,12 +105,12 @@ def main():
     n, phi, torque, warm = int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4])
     sim = build(FULL, n, phi, torque)
     sim.run(strain=warm)
-    states = [capture(sim)]
+    states = [capture_state(sim)]
     for _ in range(max(STALE)):
         k0 = sim.steps_run
         while sim.steps_run == k0:  # exactly one step further (or the next after a hand-over)
             sim.run(strain=sim.state.strain + 0.25 / 1000)
-        states.append(capture(sim))
+        states.append(capture_state(sim))
     P = on_union(states)
     s0 = states[0]
     sym = BlockSymbolic(n, s0["pi"], s0["pj"])

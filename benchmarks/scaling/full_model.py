@@ -92,9 +92,9 @@ def segment(sim, strain):
     return (time.process_time() - c0, time.perf_counter() - t0, sim.steps_run - k0, sim.state.strain - g0)
 
 
-def floor(sim, reps=20):
-    """CPU s of one numeric block factorization + one triangular solve on the current matrix,
-    assembled (median of reps)."""
+def capture(sim):
+    """The generic solve's system and right-hand side at the current state (a solver that
+    records them, then solves as the blockldl DirectSolver)."""
     cap = {}
     solver = DirectSolver("blockldl")
     orig = sim.solver
@@ -111,7 +111,13 @@ def floor(sim, reps=20):
         sim.instantaneous()
     finally:
         sim.solver = orig
-    s, b = cap["s"], np.ascontiguousarray(cap["b"], dtype=np.float64)
+    return cap["s"], np.ascontiguousarray(cap["b"], dtype=np.float64)
+
+
+def floor(sim, reps=20):
+    """CPU s of one numeric block factorization + one triangular solve on the current matrix,
+    assembled (median of reps)."""
+    s, b = capture(sim)
     pi, pj, blocks = s._pairs()
     sym = BlockSymbolic(s.n, pi, pj)
     diag = np.ascontiguousarray(s.diag)

@@ -12,6 +12,7 @@ import gsd.hoomd
 import pytest
 
 from activesusp.observe.checkpoint import load_checkpoint
+from activesusp.testing.interrupt import SignalAt
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
@@ -40,26 +41,6 @@ def test_signal_leaves_valid_outputs(tmp_path, sig):
         assert traj[-1].configuration.step <= state.step
 
 
-class _SignalAt:
-    """An observer that sends ``sig`` to this process once the run reaches ``step``."""
-
-    def __init__(self, step, sig):
-        self.step, self.sig, self.sent = step, sig, False
-
-    def start(self, sim):
-        pass
-
-    def observe(self, sim):
-        import os
-
-        if not self.sent and sim.state.step >= self.step:
-            self.sent = True
-            os.kill(os.getpid(), self.sig)
-
-    def finish(self, sim, status):
-        pass
-
-
 @pytest.mark.parametrize("sig, exc", [(signal.SIGTERM, "RunTerminated"), (signal.SIGINT, "KeyboardInterrupt")])
 def test_python_api_raises_after_saving(tmp_path, sig, exc):
     """A signal during sim.run() in a script stops the script (it does not return normally):
@@ -69,7 +50,7 @@ def test_python_api_raises_after_saving(tmp_path, sig, exc):
 
     sim = activesusp.Simulation(activesusp.State.random(60, 0.4, seed=2), activesusp.SimpleShear(rate=1.0),
                                 [activesusp.StokesDrag(), activesusp.ActiveTorque(torque=20.0)])
-    sim.observers = [Checkpointer(tmp_path / "c.npz", 1.0), _SignalAt(5, sig)]
+    sim.observers = [Checkpointer(tmp_path / "c.npz", 1.0), SignalAt(5, sig)]
     error = activesusp.RunTerminated if exc == "RunTerminated" else KeyboardInterrupt
     with pytest.raises(error):
         sim.run(strain=50.0)
@@ -98,7 +79,7 @@ def test_resumed_outputs_equal_an_uninterrupted_run(tmp_path):
 
     def with_signal(*a, **k):
         obs = orig(*a, **k)
-        return obs + [_SignalAt(97, signal.SIGTERM)]
+        return obs + [SignalAt(97, signal.SIGTERM)]
 
     R._observers = with_signal
     try:

@@ -22,27 +22,10 @@ from activesusp.observe.checkpoint import load_checkpoint
 from activesusp.runner import pack_run, parked_summary, run_scene, unpack_run, writer_lock
 from activesusp.scene import Scene
 from activesusp.simulation import RunTerminated
+from activesusp.testing.interrupt import SignalAt
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDY = ROOT / "examples" / "study"
-
-
-class _SignalAt:
-    def __init__(self, step, sig):
-        self.step, self.sig, self.sent = step, sig, False
-
-    def start(self, sim):
-        pass
-
-    def observe(self, sim):
-        import os
-
-        if not self.sent and sim.state.step >= self.step:
-            self.sent = True
-            os.kill(os.getpid(), self.sig)
-
-    def finish(self, sim, status):
-        pass
 
 
 def _scene():
@@ -55,7 +38,7 @@ def _interrupted(scene, d: Path, step=97):
     import activesusp.runner as R
 
     orig = R._observers
-    R._observers = lambda *a, **k: orig(*a, **k) + [_SignalAt(step, signal.SIGTERM)]
+    R._observers = lambda *a, **k: orig(*a, **k) + [SignalAt(step, signal.SIGTERM)]
     try:
         with pytest.raises(RunTerminated):
             run_scene(scene, d, quiet=True)
