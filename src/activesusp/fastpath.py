@@ -149,7 +149,7 @@ class FusedContactSteps:
         diag = self._parts[1][3]
         if not self.pairs:
             e3, ei = np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64)
-            law = K.PairLaw(False, False, 0.0, 0.0, False, False, 0.0, 0.0, 0.0, 0.0, False, diag, 0.0)
+            law = K.PairLaw(False, False, 0.0, 0.0, False, False, 0.0, 0.0, 0.0, 0.0, False, diag, 0.0, 0, 0.0)
             fac = K.Factor(ei, ei, ei, ei, ei, ei, ei, ei, ei, ei, ei, e3, e3, e3, e3, e3, np.zeros((0, 3)),
                            np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros((0, N_FACTORS)))
             return law, fac
@@ -161,7 +161,7 @@ class FusedContactSteps:
             fac = K.Factor(sym.perm, sym.pinv, sym.Ap, sym.Ai, sym.pslot, sym.pflip, sym.Rp, sym.Rc, sym.Rs, sym.Lp,
                            sym.Li, sym.Lx, sym.Dinv, sym.Adiag, sym.Ax, sym.y, sym.z, sym.w,
                            np.empty(3 * n), np.empty(3 * n), factors)
-            self._factor = (key, fac, ctx.radius)
+            self._factor = (key, fac, ctx.radius, sym)
         c = self.contact
         lub = self.lubrication
         jo = c.spec.damping == "relaxation_time" and c.has_pair_resistance()
@@ -170,8 +170,17 @@ class FusedContactSteps:
                         float(lub.spec.xi_max) if lub else 0.0, bool(lub.skip_contact) if lub else False, jo,
                         float(c.spec.relaxation_time) if jo else 0.0,
                         float(c.spec.relaxation_time_tan) if jo else 0.0, float(cn0), float(ct0), bool(c.scaled),
-                        diag, float(self.sim.solver.check_tol))
+                        diag, float(self.sim.solver.check_tol), self._reuse_limit(self._factor[3]),
+                        float(getattr(self.sim.solver, "REUSE_RTOL", 0.0)))
         return law, self._factor[1]
+
+    def _reuse_limit(self, sym) -> int:
+        """The predictor's CG iterations with the start's factor on this pattern, as the generic
+        step's solver would allow them (DirectSolver.reuse_limit); 0: factor."""
+        solver = self.sim.solver
+        if not getattr(solver, "reuses_factor", False):
+            return 0
+        return int(sym.reuse_iterations if solver.reuse == "auto" else solver.reuse)
 
     def advance(self, strain_target, time_target, max_steps, clock_due):
         """Fused steps from the current state; returns (steps done, stop code of
@@ -219,7 +228,7 @@ class FusedContactSteps:
         step = np.array([st.step], dtype=np.int64)
         prev_pos, prev_h, prev_clock = np.empty_like(new.pos), np.empty((2, 2)), np.zeros(3)
         out = np.zeros(3, dtype=np.int64)
-        out_f = np.zeros(2)
+        out_f = np.zeros(4)
         integ = sim.integrator
         K.pc_steps(
             K.Particles(new.pos, new.image, new.angle, new.vel, new.omega, delta, h),
@@ -236,6 +245,9 @@ class FusedContactSteps:
         done, stop = int(out[0]), int(out[1])
         self.chunk_max_overlap = float(out_f[0]) if done else 0.0
         self.retries += int(out_f[1])
+        if out_f[2] or out_f[3]:  # the solver's own count of reused factors, as the generic step keeps it
+            self.sim.solver.reused += int(out_f[2])
+            self.sim.solver.reuse_fallbacks += int(out_f[3])
         if stop == K.STOP_GENERIC and int(out[2]) == K.REASON_REBUILD and done > 0:
             self.rebuilds += 1  # the next call rebuilds the list (above) and goes on compiled
             stop = K.STOP_BUDGET

@@ -277,8 +277,10 @@ class Simulation:
             pairs_version=self._pairs_version, side=side,
         )
 
-    def solve_velocities(self, ctx: StepContext, x0: np.ndarray | None = None) -> np.ndarray:
-        """Assemble ``A Delta = b`` from the interactions and solve it; returns Delta (3N,)."""
+    def solve_velocities(self, ctx: StepContext, x0: np.ndarray | None = None, reuse: bool = False) -> np.ndarray:
+        """Assemble ``A Delta = b`` from the interactions and solve it; returns Delta (3N,).
+        ``reuse``: the predictor's solve, which a solver with ``reuses_factor`` may take with the
+        factor of the step's start (solve.DirectSolver)."""
         from .solve import ResistanceSystem, SolverError
 
         n = ctx.n
@@ -298,7 +300,10 @@ class Simulation:
         system = ResistanceSystem(n=n, diag=diag, blocks=blocks, pi=ctx.pi, pj=ctx.pj,
                                   pattern_version=ctx.pairs_version)
         try:
-            delta = self.solver.solve(system, rhs, x0)
+            if reuse and getattr(self.solver, "reuses_factor", False):
+                delta = self.solver.solve(system, rhs, x0, reuse=True)
+            else:
+                delta = self.solver.solve(system, rhs, x0)
         except SolverError as err:
             raise SimulationError(
                 f"step {ctx.step} (strain {ctx.strain:.6g}): the resistance solve failed: {err}",

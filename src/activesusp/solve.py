@@ -556,6 +556,8 @@ class BlockSymbolic:
         self.y = np.zeros((n, 3, 3))
         self.z = np.empty((n, 3))
         self.w = np.empty((n, 3))
+        self._work = None
+        self._reuse = None
 
     @property
     def nnz_L(self) -> int:
@@ -568,6 +570,32 @@ class BlockSymbolic:
         BL.assemble_blocks(diag, blocks, self.pi, self.pj, self.perm, self.pinv, self.Apair, self.Aflip,
                            self.Adiag, self.Ax)
         return self.factor_assembled()
+
+    def assemble(self, diag, blocks) -> None:
+        """Assemble a matrix on this pattern into ``Adiag, Ax`` without factoring it (the factor
+        ``Lx, Dinv`` of an earlier matrix stays: :meth:`pcg` uses it as preconditioner)."""
+        BL.assemble_blocks(diag, blocks, self.pi, self.pj, self.perm, self.pinv, self.Apair, self.Aflip,
+                           self.Adiag, self.Ax)
+
+    def pcg(self, b, rtol, maxit):
+        """(x, iterations) for the assembled matrix by CG preconditioned with the held factor
+        (``_kernels.blockldl.block_pcg``: iterations -1 not converged, -2 not SPD)."""
+        m = 3 * self.n
+        x = np.empty(m)
+        if self._work is None:
+            self._work = tuple(np.empty(m) for _ in range(4))
+        r, p, q, s = self._work
+        it = BL.block_pcg(self.n, self.perm, self.Lp, self.Li, self.Lx, self.Dinv, self.Adiag, self.Ap, self.Ai,
+                          self.Ax, np.ascontiguousarray(b, dtype=np.float64), x, float(rtol), int(maxit), self.z,
+                          self.w, r, p, q, s)
+        return x, int(it)
+
+    @property
+    def reuse_iterations(self) -> int:
+        """``_kernels.blockldl.reuse_iterations`` of this pattern (0: reuse never pays)."""
+        if self._reuse is None:
+            self._reuse = int(BL.reuse_iterations(self.n, self.Lp, self.pi.shape[0]))
+        return self._reuse
 
     def factor_assembled(self) -> int:
         """Factor the values already in ``Adiag, Ax`` (what :meth:`factor` does after its
@@ -642,6 +670,23 @@ class _BlockLDL(_Factor):
 
     def solve(self, b):
         return self._sym.solve(b)
+
+    def reuse(self, system, b, rtol, maxit):
+        """(x, A, iterations) of ``system`` by CG preconditioned with the held factor, if the
+        pattern is the held one and CG converges within ``maxit``; None otherwise (then factor:
+        the factorization also diagnoses non-finite or indefinite matrices). The held factor is
+        kept (the next solve may reuse it again)."""
+        if self._sym is None or system.pattern_token() is not self._pat or maxit < 1:
+            return None
+        diag = np.ascontiguousarray(system.diag, dtype=np.float64)
+        pi, pj, blocks = system._pairs()
+        if not (np.isfinite(diag).all() and np.isfinite(blocks).all()):
+            return None
+        self._sym.assemble(diag, blocks)
+        x, it = self._sym.pcg(b, rtol, maxit)
+        if it < 0:
+            return None
+        return x, _BlockOperator(diag, blocks, pi, pj), it
 
 
 _BACKENDS = {"superlu": _SuperLU, "qdldl": _QDLDL, "cholespy": _Cholespy, "blockldl": _BlockLDL}
@@ -730,14 +775,60 @@ class DirectSolver(Solver):
     only; cholespy nothing (see the module docstring).
     """
 
-    def __init__(self, backend: str = "auto", check_tol: float = 1e-8, spd_check_every: int = 1):
+    #: the relative residual a reused factor's CG solve reaches (the direct solve's ~1e-15 is
+    #: not needed: 1e-12 is four orders under the integration error of a step)
+    REUSE_RTOL = 1e-12
+
+    def __init__(self, backend: str = "auto", check_tol: float = 1e-8, spd_check_every: int = 1,
+                 reuse: str | int = "never"):
         super().__init__(check_tol)
         self._factor = _make_factor(backend, spd_check_every)
         self.backend = self._factor.name
+        if not (reuse in ("auto", "never") or (isinstance(reuse, int) and not isinstance(reuse, bool) and reuse >= 0)):
+            raise ValueError(f"DirectSolver(reuse={reuse!r}): 'auto', 'never' or a number of CG iterations >= 0")
+        self.reuse = reuse
+        #: reused-factor solves that converged, and those that fell back to a factorization
+        self.reused = 0
+        self.reuse_fallbacks = 0
 
-    def solve(self, system, rhs, x0=None):
+    @property
+    def reuses_factor(self) -> bool:
+        """Whether a predictor's solve may reuse the step's factor (blockldl only)."""
+        return isinstance(self._factor, _BlockLDL) and self.reuse != "never" and self.reuse != 0
+
+    def reuse_limit(self) -> int:
+        """The CG iterations a reused factor may take on the held pattern (0: factor)."""
+        if not self.reuses_factor or self._factor._sym is None:
+            return 0
+        return self._factor._sym.reuse_iterations if self.reuse == "auto" else int(self.reuse)
+
+    def solve(self, system, rhs, x0=None, reuse=False):
+        """``reuse`` (the solver's option, off by default): this is the predictor's solve of a
+        step whose start was factored on the same pattern: CG preconditioned with that factor
+        (:meth:`reuse_limit` iterations at most, to ``REUSE_RTOL``), else a factorization as
+        always. ``reuse="auto"`` takes the limit from the pattern's estimated factorization cost
+        (``_kernels.blockldl.reuse_iterations``: 0 where it cannot pay), an int fixes it.
+        Measured (issue 13, benchmarks/scaling/factor_reuse.txt, reuse_ab.txt): a one-step-old
+        factor takes 4-6 iterations at phi 0.5-0.7 (T~_A 20), 11-16 at T~_A 110, and the
+        factorization costs ~4 iterations at phi 0.5, ~15 at phi 0.7; whole steps at N = 3000:
+        0.84x the time with the plain frictional contact at phi 0.7, but 1.17x (phi 0.7) and
+        1.35x (phi 0.6) with the study's contact dashpot, where contacts that open or close
+        within the step change the matrix too much for CG to converge in time (most
+        predictor solves fall back). Hence not the default."""
         b = _flat_rhs(system, rhs)
         self._adopt(system)
+        if reuse and self.reuses_factor:
+            got = self._factor.reuse(system, b, self.REUSE_RTOL, self.reuse_limit())
+            if got is not None:
+                x, A, it = got
+                self.reused += 1
+                dissipation = float(x @ b)
+                if not dissipation >= -1e-12 * float(np.linalg.norm(x)) * float(np.linalg.norm(b)):
+                    raise _not_spd(system, A, self.backend, f"x^T A x = b^T x = {dissipation:.3g} < 0")
+                info = SolveInfo(backend=self.backend, iterations=it, refactorized=False, reused_symbolic=True)
+                return self._finish(system, A, x, b, rhs, info, "The matrix is (nearly) singular.")
+            if self.reuse_limit() > 0:
+                self.reuse_fallbacks += 1
         A, reused = self._factor.factor(system)
         x = self._factor.solve(b)
         # b^T x = x^T A x >= 0 for SPD A (a cheap necessary check; the bound allows round-off

@@ -171,7 +171,7 @@ class Stepper:
             for inter in self.sim.interactions:
                 if inter.stateful:
                     inter.advance(ctx, ctx_p, delta, dt)
-            delta_p = self.sim.solve_velocities(ctx_p, delta)
+            delta_p = self.sim.solve_velocities(ctx_p, delta, reuse=True)
         finally:
             for inter, sv in zip(self.sim.interactions, saved):
                 if inter.stateful:

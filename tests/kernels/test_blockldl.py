@@ -105,3 +105,62 @@ def test_inverse_of_spd3():
     assert not BL._inv_spd3(-np.eye(3), np.empty((3, 3))) > 0
     assert not BL._inv_spd3(np.diag([1.0, -1.0, 1.0]), np.empty((3, 3))) > 0
     assert not BL._inv_spd3(np.full((3, 3), np.nan), np.empty((3, 3))) > 0
+
+
+def _perturbed(diag, blocks, seed, size):
+    """The same pattern with every pair block changed by a relative O(size) PSD amount (as the
+    closest lubrication pairs change over one step)."""
+    rng = np.random.default_rng(seed)
+    G = rng.normal(size=blocks.shape) * size
+    return diag.copy(), blocks + np.einsum("pij,pkj->pik", G, G) * np.abs(blocks).max(axis=(1, 2))[:, None, None]
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_pcg_with_a_stale_factor_equals_the_numpy_recurrence_and_the_dense_solve(seed):
+    """block_pcg against solve._pcg (the same recurrence in NumPy, the same x0 = M^-1 b and
+    preconditioner): the same iteration count, the same iterate; and the true solution."""
+    from activesusp.solve import _pcg
+
+    n = 40
+    diag, blocks, pi, pj = random_system(n, 100, seed)
+    sym = BlockSymbolic(n, pi, pj)
+    assert sym.factor(diag, blocks) == -1  # the "start of the step"
+    diag2, blocks2 = _perturbed(diag, blocks, seed, 0.3)
+    sym.assemble(diag2, blocks2)  # the predictor's matrix; the factor stays the start's
+    b = np.random.default_rng(seed).normal(size=3 * n)
+    x, it = sym.pcg(b, 1e-12, 200)
+    A = dense_matrix(diag2, blocks2, pi, pj)
+    assert it > 1  # the stale factor is not the inverse
+    x_ref, it_ref, ok = _pcg(A, b, sym.solve(b), sym.solve, 1e-12, 200, None, "blockldl")
+    assert ok and it == it_ref
+    np.testing.assert_allclose(x, x_ref, rtol=0, atol=1e-10 * np.abs(x_ref).max())
+    np.testing.assert_allclose(A @ x, b, rtol=0, atol=1e-10 * np.abs(b).max())
+    np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=0, atol=1e-8 * np.abs(x_ref).max())
+
+
+def test_pcg_reports_too_few_iterations_and_an_indefinite_matrix():
+    n = 30
+    diag, blocks, pi, pj = random_system(n, 70, 7)
+    sym = BlockSymbolic(n, pi, pj)
+    sym.factor(diag, blocks)
+    d2, b2 = _perturbed(diag, blocks, 7, 0.5)
+    sym.assemble(d2, b2)
+    b = np.random.default_rng(7).normal(size=3 * n)
+    assert sym.pcg(b, 1e-12, 1)[1] == -1
+    bad, _, _, _ = random_system(n, 70, 7, spd=False)
+    sym.assemble(bad, blocks)
+    assert sym.pcg(b, 1e-12, 50)[1] == -2
+
+
+def test_reuse_pays_only_where_the_factorization_is_dear():
+    """reuse_iterations: 0 on a chain (no fill: the factorization costs about an iteration), a
+    positive number of iterations on a dense pattern (all pairs of 60 particles: the
+    factorization is ~N times an iteration)."""
+    n = 200
+    pi = np.arange(n - 1, dtype=np.int64)
+    chain = BlockSymbolic(n, pi, pi + 1)
+    assert chain.reuse_iterations == 0
+    m = 60
+    iu = np.triu_indices(m, 1)
+    dense = BlockSymbolic(m, iu[0].astype(np.int64), iu[1].astype(np.int64))
+    assert dense.reuse_iterations >= 3

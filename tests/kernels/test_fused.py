@@ -347,3 +347,39 @@ def test_the_kernels_kr_period_is_the_flows():
     from activesusp.flows.planar_extension import PERIOD
 
     assert KR_PERIOD == PERIOD
+
+
+@slow_without_jit
+def test_a_reused_factor_gives_the_same_trajectory_on_both_paths():
+    """DirectSolver(reuse=k): the predictor's solve by CG preconditioned with the start's factor.
+    The compiled and generic steps take the same solves (reused or fallen back alike) and the
+    same trajectory; and it is the trajectory of the direct solves to the CG tolerance."""
+    from activesusp.solve import DirectSolver
+
+    sc = scene(**{**LUBRICATED["lubricated, the study's contact model"], "phi": 0.6})
+    a, b = pair(sc)
+    for s in (a, b):
+        s.solver = DirectSolver("blockldl", reuse=8)
+    direct = sc.build_simulation()
+    direct.solver = DirectSolver("blockldl", reuse="never")
+    for s in (a, b, direct):
+        s.run(strain=0.05)
+    assert a.state.step > 30
+    assert a.fast_path.steps >= 0.8 * a.state.step, a.fast_path.handed_over
+    assert a.solver.reused > 0.5 * a.state.step  # the predictor's solves reused the factor
+    assert (a.solver.reused, a.solver.reuse_fallbacks) == (b.solver.reused, b.solver.reuse_fallbacks)
+    assert_same_state(a, b, "frictional_contact")
+    assert direct.solver.reused == 0 and direct.state.step == a.state.step
+    np.testing.assert_allclose(a.state.pos, direct.state.pos, rtol=0, atol=1e-8)
+
+
+def test_reuse_auto_keeps_the_factorization_where_it_is_cheap():
+    """At phi 0.5 (little fill) the pattern's estimate says a reused factor cannot pay; and the
+    default solver does not reuse at all."""
+    from activesusp.solve import DirectSolver
+
+    sim = scene(**LUBRICATED["lubricated, the study's contact model"]).build_simulation()
+    assert sim.solver.reuse == "never" and not sim.solver.reuses_factor
+    sim.solver = DirectSolver("blockldl", reuse="auto")
+    sim.run(strain=0.02)
+    assert sim.solver.reuse_limit() == 0 and sim.solver.reused == 0 and sim.solver.reuse_fallbacks == 0

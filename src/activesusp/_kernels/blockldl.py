@@ -459,3 +459,80 @@ def assembled_matvec(n, perm, Adiag, Ap, Ai, Ax, x, y, z, w):
         y[3 * i] = w[q, 0]
         y[3 * i + 1] = w[q, 1]
         y[3 * i + 2] = w[q, 2]
+
+
+@njit(cache=True)
+def _dot(x, y):
+    s = 0.0
+    for k in range(x.shape[0]):
+        s += x[k] * y[k]
+    return s
+
+
+@njit(cache=True)
+def block_pcg(n, perm, Lp, Li, Lx, Dinv, Adiag, Ap, Ai, Ax, b, x, rtol, maxit, z, w, r, p, q, s):
+    """x = A^-1 b by conjugate gradients on the assembled matrix (``Adiag``, ``Ap, Ai, Ax`` as
+    :func:`assembled_matvec`), preconditioned by the block LDL^T ``Lp, Li, Lx, Dinv`` of another
+    matrix on the same pattern (:func:`block_solve`), from ``x0 = M^-1 b``: the predictor's solve
+    with the factor of the start of the step (solve.DirectSolver ``reuse``). Stops when the
+    recurrence residual ``||r|| <= rtol ||b||``. Returns the iterations (>= 0), -1 if ``maxit``
+    did not suffice, -2 on a curvature ``p^T A p <= 0`` (A not SPD). Work: ``z, w`` (N, 3),
+    ``r, p, q, s`` (3N,). The same recurrence as solve._pcg (its NumPy reference)."""
+    block_solve(n, perm, Lp, Li, Lx, Dinv, b, x, z)
+    assembled_matvec(n, perm, Adiag, Ap, Ai, Ax, x, q, z, w)
+    bn = 0.0
+    rn = 0.0
+    for k in range(3 * n):
+        r[k] = b[k] - q[k]
+        bn += b[k] * b[k]
+        rn += r[k] * r[k]
+    target = rtol * rtol * bn
+    if rn <= target:
+        return 0
+    block_solve(n, perm, Lp, Li, Lx, Dinv, r, s, z)
+    rz = _dot(r, s)
+    for k in range(3 * n):
+        p[k] = s[k]
+    for it in range(1, maxit + 1):
+        assembled_matvec(n, perm, Adiag, Ap, Ai, Ax, p, q, z, w)
+        pq = _dot(p, q)
+        if not pq > 0.0:
+            return -2
+        alpha = rz / pq
+        rn = 0.0
+        for k in range(3 * n):
+            x[k] += alpha * p[k]
+            r[k] -= alpha * q[k]
+            rn += r[k] * r[k]
+        if rn <= target:
+            return it
+        block_solve(n, perm, Lp, Li, Lx, Dinv, r, s, z)
+        rz_new = _dot(r, s)
+        beta = rz_new / rz
+        for k in range(3 * n):
+            p[k] = s[k] + beta * p[k]
+        rz = rz_new
+    return -1
+
+
+#: the reuse rule's calibration (benchmarks/scaling/factor_reuse.txt, AMD EPYC, N = 3000): the
+#: factorization's cost over one PCG iteration's (triangular solve + matvec) against the work
+#: ratio x = sum_j c_j^2 / (nnz(L) + P + N) of the pattern: 3.7 at x = 4.0 (phi 0.5), 14.4 at
+#: x = 33 (phi 0.7), fitted as FACTOR_COST_SCALE * x ** FACTOR_COST_POWER
+FACTOR_COST_SCALE = 1.51
+FACTOR_COST_POWER = 0.645
+
+
+@njit(cache=True)
+def reuse_iterations(n, Lp, n_pairs):
+    """The most PCG iterations a predictor's solve may take with the start's factor before it is
+    cheaper to factor (0: never reuse on this pattern): the factorization's estimated cost in
+    iteration costs, less one for the preconditioned start ``M^-1 b`` and one of margin; below
+    3 the reuse cannot win (a one-step-old factor needs 4-6 iterations to 1e-12)."""
+    work = 0.0
+    for c in range(n):
+        k = Lp[c + 1] - Lp[c]
+        work += k * k
+    x = work / (Lp[n] + n_pairs + n)
+    k = int(FACTOR_COST_SCALE * x ** FACTOR_COST_POWER) - 2
+    return k if k >= 3 else 0

@@ -47,7 +47,7 @@ from .policy import (MAX_ATTEMPTS, TILT_LIMIT, adaptive_dt, list_stale, predicti
                      remaining_time, retry_dt, shortens)
 from .cells import norm2 as _norm2
 from .cells import pair_geometry, reduced_basis, wrapped_displacement2
-from .blockldl import assembled_matvec, block_factor, block_solve, start_assembly
+from .blockldl import assembled_matvec, block_factor, block_pcg, block_solve, start_assembly
 from .contact import (adapted_stiffness, advance_stretch, contact_springs, contact_stats, dashpot_rate, heun_stretch,
                       jo_dashpot_assembled, max_slip_speed, spring_rate)
 from .lubrication import lubrication_assembled
@@ -137,13 +137,16 @@ def _solve(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, delta, F, T
 
 
 @njit(cache=True)
-def _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L, delta, F, T):
+def _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L, delta, F, T, reuse=0, counts=None):
     """The sparse solve of a lubricated scene (Simulation.solve_velocities with the blockldl
     backend): pair blocks of the lubrication and of the study's contact dashpot with their
     affine right-hand side, the springs, the constant part, the block LDL^T and its residual
     check. ``F``, ``T`` zeroed work arrays (left zeroed). Returns (a valid solve, the largest
     |Delta_U|); not valid: a non-finite value, a pivot block not positive definite or a
-    residual above ``law.check_tol`` (the generic step then raises the diagnostic)."""
+    residual above ``law.check_tol`` (the generic step then raises the diagnostic).
+    ``reuse`` > 0 (the predictor's solve, DirectSolver ``reuse``): first CG preconditioned with
+    the held factor, at most ``reuse`` iterations to ``law.reuse_rtol`` (``block_pcg``), then
+    the factorization if that did not converge; ``counts`` (2,) += (reused, fell back)."""
     n = radius.shape[0]
     P = pi.shape[0]
     # the pair blocks go straight into the permuted matrix (what assemble_blocks makes of them)
@@ -171,11 +174,20 @@ def _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L
         bn += b[3 * k] ** 2 + b[3 * k + 1] ** 2 + b[3 * k + 2] ** 2
     if not math.isfinite(bn):
         return False, 0.0
-    # a NaN in a block reaches a pivot (not positive definite), an inf the residual: no scan
-    if block_factor(n, fac.Ap, fac.Ai, fac.Adiag, fac.Ax, fac.Rp, fac.Rc, fac.Rs, fac.Lp, fac.Li, fac.Lx, fac.Dinv,
-                    fac.y) >= 0:
-        return False, 0.0
-    block_solve(n, fac.perm, fac.Lp, fac.Li, fac.Lx, fac.Dinv, b, delta, fac.z)
+    done = False
+    if reuse > 0 and _all_finite(fac.Adiag) and _all_finite(fac.Ax):  # as DirectSolver.solve(reuse=True)
+        m3 = 3 * n
+        it = block_pcg(n, fac.perm, fac.Lp, fac.Li, fac.Lx, fac.Dinv, fac.Adiag, fac.Ap, fac.Ai, fac.Ax, b, delta,
+                       law.reuse_rtol, reuse, fac.z, fac.w, np.empty(m3), np.empty(m3), np.empty(m3), np.empty(m3))
+        done = it >= 0
+        if counts is not None:
+            counts[0 if done else 1] += 1.0
+    if not done:
+        # a NaN in a block reaches a pivot (not positive definite), an inf the residual: no scan
+        if block_factor(n, fac.Ap, fac.Ai, fac.Adiag, fac.Ax, fac.Rp, fac.Rc, fac.Rs, fac.Lp, fac.Li, fac.Lx,
+                        fac.Dinv, fac.y) >= 0:
+            return False, 0.0
+        block_solve(n, fac.perm, fac.Lp, fac.Li, fac.Lx, fac.Dinv, b, delta, fac.z)
     r = fac.r
     assembled_matvec(n, fac.perm, fac.Adiag, fac.Ap, fac.Ai, fac.Ax, delta, r, fac.z, fac.w)
     rn = 0.0
@@ -197,6 +209,14 @@ def _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L
 
 
 @njit(cache=True)
+def _all_finite(a):
+    for v in a.ravel():
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+@njit(cache=True)
 def _sum_sq(x):
     s = 0.0
     for q in range(x.shape[0]):
@@ -205,10 +225,13 @@ def _sum_sq(x):
 
 
 @njit(cache=True)
-def _solve_any(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, law, fac, L, delta, F, T):
-    """The step's solve: the diagonal one of a contact scene, or the sparse one (``law.on``)."""
+def _solve_any(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, law, fac, L, delta, F, T, reuse=0,
+               counts=None):
+    """The step's solve: the diagonal one of a contact scene, or the sparse one (``law.on``;
+    ``reuse``: the predictor's, see :func:`_solve_pairs`)."""
     if law.on:
-        return _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L, delta, F, T)
+        return _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L, delta, F, T, reuse,
+                            counts)
     return _solve(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, delta, F, T)
 
 
@@ -306,7 +329,8 @@ Report = namedtuple("Report", "prev_pos prev_h prev_clock out_i out_f")
 #: t_n / t_t / cn0 / ct0 the study's contact dashpot (c_n = 4 k_n t_n, else cn0; c_t = 6 k_t
 #: t_t, else ct0), scaled springs, diag (N, 3, 3) the one-body resistance, check_tol the
 #: residual bound of DirectSolver
-PairLaw = namedtuple("PairLaw", "on lub delta xi_max skip_contact jo t_n t_t cn0 ct0 scaled diag check_tol")
+PairLaw = namedtuple("PairLaw", "on lub delta xi_max skip_contact jo t_n t_t cn0 ct0 scaled diag check_tol reuse "
+                                "reuse_rtol")
 #: the block factorization of the listed pairs (solve.BlockSymbolic: its analysis, the slot of
 #: each pair in the permuted matrix, and work arrays) with b and r (3N,) work arrays, and the
 #: pairs' lubrication radius factors (P, 17) (_kernels.lubrication.pair_radius_factors:
@@ -336,7 +360,9 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
     receive the start of the last step (its geometry, for the observers' context). out_i =
     (steps done, kind of the last stop, why the generic step is needed: GENERIC_REASONS);
     out_f[0] = the largest overlap (relative to the smaller radius) at the end of any step
-    taken, out_f[1] = the number of predictor retries (rejected predictions).
+    taken, out_f[1] = the number of predictor retries (rejected predictions); with 4 entries,
+    out_f[2], out_f[3] = the predictor solves that reused the start's factor / fell back to a
+    factorization (``law.reuse``).
     """
     pos, image, angle, vel, omega, delta_out, h_io = particles
     radius, F0, T0, drag, rate, extension = one_body
@@ -378,6 +404,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
     stop = STOP_BUDGET
     out_f[0] = 0.0
     out_f[1] = 0.0
+    reuse_counts = np.zeros(2)  # predictor solves with the start's factor: (converged, fell back)
     full_pi, full_pj = pi, pj
     P = pi.shape[0]
     sel = np.arange(P)
@@ -479,7 +506,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
                 kn_p, kt_p = adapted_stiffness(kn, kt, t, t_p, ov_p, xs_p, target_overlap, target_stretch, floor,
                                                frictional)
             ok, vmax_p = _solve_any(pi, pj, rij_p, dist_p, radius, xi_p, kn_p, kt_p, F0, T0, drag, law, fac, L, delta_p,
-                                    Fw, Tw)
+                                    Fw, Tw, law.reuse, reuse_counts)
             if not ok:
                 reason = 9
                 break
@@ -564,6 +591,9 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
     k_io[0], k_io[1] = kn, kt
     clock_io[0], clock_io[1] = t, strain
     step_io[0] = step
+    if out_f.shape[0] >= 4:
+        out_f[2] = reuse_counts[0]
+        out_f[3] = reuse_counts[1]
     out_i[0] = done
     out_i[1] = stop
     if stop != STOP_GENERIC:
