@@ -365,6 +365,48 @@ def figure_phase(comb, out, fit, phi_in_measured, gap_measured):
     return _save(fig, out, "phase_diagram")
 
 
+def boundary_torque(fit, phi, phi_in, gap):
+    """The torque on the conservation boundary at ``phi``: the fitted L_s(T~_A) = p0 T~_A + p1 equal
+    to phi L_g / (phi_in - phi) (nan where phi >= phi_in: no band can hold the particles)."""
+    if fit is None or not (math.isfinite(phi_in) and math.isfinite(gap)) or phi >= phi_in:
+        return math.nan
+    p0, p1 = fit["p"]
+    return (phi * gap / (phi_in - phi) - p1) / p0
+
+
+def boundary_table(comb, fit, phi_in, gap) -> list[str]:
+    """The boundary's torque per phi (measured phi_in and L_g, and the appendix's assumed ones),
+    the observed weakest striped and strongest unstriped positive torques, and how many points
+    lie on the side the measured boundary predicts (striped above it)."""
+    if fit is None:
+        return []
+    styles = [(phi_in, gap, f"measured phi_in {phi_in:.2f}, L_g {gap:.1f} a")]
+    styles += [(pin, 2.0, f"phi_in {pin}, L_g 2 a") for pin in (0.7, 0.8, 0.9)]
+    pos = [c for c in _shear(comb) if c.torque > 0]
+    lines = ["| phi | " + " | ".join(f"T~_A on the boundary ({lab})" for _, _, lab in styles)
+             + " | weakest striped T~_A run | strongest unstriped T~_A run |",
+             "|---" * (len(styles) + 3) + "|"]
+    agree = total = 0
+    for phi in _phis(pos):
+        at = [c for c in pos if c.phi == phi]
+        tb = [boundary_torque(fit, phi, pin, lg) for pin, lg, _ in styles]
+        st = [c.torque for c in at if c.striped]
+        un = [c.torque for c in at if not c.striped]
+        cells = [f"{phi:g}"] + ["-" if not math.isfinite(t) else f"{t:.0f}" for t in tb]
+        cells += [f"{min(st):g}" if st else "-", f"{max(un):g}" if un else "-"]
+        lines.append("| " + " | ".join(cells) + " |")
+        for c in at:
+            if math.isfinite(tb[0]):
+                total += 1
+                agree += int((c.torque >= tb[0]) == c.striped)
+    if total:
+        lines += ["", f"With the measured phi_in and L_g, {agree} of {total} positive-torque points lie on the side "
+                      "the boundary predicts (striped above it); the boundary is a necessary condition of the study's "
+                      "appendix (a band must hold the particles it gathers), so points striped below it mean that the "
+                      "fitted width or the measured phi_in and gap do not describe those bands."]
+    return lines
+
+
 def figure_vs_torque(comb, out, name, panels):
     """One panel per (getter, label); a line per phi; both signs of the torque."""
     fig, axs = _fig(5.0 * len(panels), 3.8, len(panels), 1)
@@ -625,10 +667,22 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
     # 1. stripes for T > 0 above a threshold, none for T <= 0
     if striped_pos and nonpos:
         bad = [c for c in nonpos if c.striped]
-        v = REFUTED if bad else CONFIRMED
+        # above a threshold: at each phi no unstriped point at a stronger torque than a striped one
+        above = []
+        for phi in _phis(pos):
+            st = [c.torque for c in striped_pos if c.phi == phi]
+            un = [c for c in pos if c.phi == phi and not c.striped and st and c.torque > min(st)]
+            if un:
+                above.append(f"phi {phi:g}: striped at T~_A {', '.join(f'{t:g}' for t in sorted(st))}, not at "
+                             f"{', '.join(f'{c.torque:g} (strain {max(p.strain for p in c.runs):g})' for c in un)}")
+        v = REFUTED if bad else (UNDECIDED if above else CONFIRMED)
         why = (f"{len(striped_pos)} of {len(pos)} positive-torque points striped; "
                f"{len(nonpos) - len(bad)} of {len(nonpos)} points with T~_A <= 0 not striped "
                f"({', '.join(f'phi {c.phi:g} T~_A {c.torque:g}' for c in nonpos)})")
+        if above:
+            why += ("; but not a threshold in the torque at low phi: " + "; ".join(above)
+                    + " (whether their bands only form later is what stages long and long_03 test, to strain "
+                      "200-300)")
     else:
         v, why = UNDECIDED, (f"{len(striped_pos)} striped positive-torque points; no T~_A <= 0 point run yet"
                              if not nonpos else "no striped point yet")
@@ -965,6 +1019,7 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
           f"(the one measured at every point): the measured phi_in (mean over the striped points: {_fmt(phi_in, nd=3)}) "
           f"and the smallest measured gap "
           f"({_fmt(gap, nd=3)} a), and for assumed phi_in = 0.7, 0.8, 0.9 with L_g = 2a (the study's appendix).", ""]
+    L += boundary_table(comb, fits.get("width"), phi_in, gap) + [""]
     L += ["## Contacts, rheology, band count against the torque", "", _img(figs, "z", "Z against T~_A"), "",
           _img(figs, "rheology", "eta, eta_rot, Psi_1 against T~_A"), "",
           _img(figs, "counts", "N_s and L_g against T~_A"), "",
