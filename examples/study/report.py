@@ -874,13 +874,15 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
 
 
 def points_table(comb) -> list[str]:
-    lines = ["| phi | T~_A | flow | seeds | N | strain | striped (votes; fraction of the window) | trend across the window: S(k*_y) / L_s conservation / L_s half level | onset strain | m* | half-level count = m* (fraction of frames) | L_s conservation | L_s mode | L_s half level | L_s above mean | L_g (half level) | phi_in | eta | eta_rot | Psi_1 | Z |",
+    lines = ["| phi | T~_A | flow | seeds | N | strain (per seed where they differ) | striped (votes; fraction of the window) | trend across the window: S(k*_y) / L_s conservation / L_s half level | onset strain | m* | half-level count = m* (fraction of frames) | L_s conservation | L_s mode | L_s half level | L_s above mean | L_g (half level) | phi_in | eta | eta_rot | Psi_1 | Z |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in comb:
         votes = c.striped_votes()
         lines.append("| " + " | ".join([
             f"{c.phi:g}", f"{c.torque:g}", c.flow + ("" if c.rate > 0 else f" (rate {c.rate:g})"),
-            ",".join(map(str, c.seeds)), str(c.n), f"{c.strain:g}",
+            ",".join(map(str, c.seeds)), str(c.n),
+            ", ".join(f"{p.strain:g}" for p in sorted(c.runs, key=lambda p: p.seed))
+            if len({p.strain for p in c.runs}) > 1 else f"{c.strain:g}",
             f"{'yes' if c.striped else 'no'} ({sum(votes)}/{len(votes)}; {_fmt(c.stripe('striped_fraction', False)[0], nd=2)})",
             (f"{_fmt(c.trend(), nd=2)} / {_fmt(c.width_trend('width_conservation'), nd=2)} / "
              f"{_fmt(c.width_trend('width'), nd=2)}") if math.isfinite(c.trend()) else "not saved",
