@@ -727,7 +727,9 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
             v = CONFIRMED if linear and spread < 2 * sig else (REFUTED if spread > 3 * sig else UNDECIDED)
         else:
             v = UNDECIDED
-            why += "; a slope per phi needs striped points at two torques for two values of phi"
+            why += "".join(f"; phi {phi:g} alone: slope {_fmt(g['p'][0], g['err'][0])} a, reduced chi^2 "
+                           f"{g['chi2']:.2g} over {g['n']} points" for phi, g in per_phi.items())
+            why += "; a slope per phi needs fully developed striped points at two torques for two values of phi"
         th = theory_width(alpha["alpha"], 20.0)
         why += (f". Theory (MODEL.md 8): alpha = {alpha['alpha']:.2f} as written (L_s(20) = {th:.0f} a), "
                 f"{alpha['alpha_plus']:.2f} with the Stokes term added; the measured slope is "
