@@ -782,7 +782,7 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
     else:
         v, why = UNDECIDED, "no torque with striped points at two phi"
     out.append(("Larger phi gives fewer stripes and narrower gaps", v, why))
-    # 5. fewer contacts with |T|, |T| lowers eta and eta_rot
+    # 5. fewer contacts with |T|, |T| lowers eta and eta_rot (a rise within 2 sigma is not against it)
     rows = []
     for phi in _phis(sh):
         at = {c.torque: c for c in sh if c.phi == phi}
@@ -790,15 +790,30 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
         if len(at) >= 2 and pos_t:
             lo, hi = min(at, key=abs), max(pos_t)
             nz = min(pos_t)  # eta_rot is undefined at T~_A = 0: its comparison starts at the weakest torque
-            rows.append((phi, lo, hi, at[lo].z()[0], at[hi].z()[0], at[lo].rheo("eta")[0], at[hi].rheo("eta")[0],
-                         nz, at[nz].rheo("eta_rot")[0], at[hi].rheo("eta_rot")[0]))
+            rows.append((phi, lo, hi, at[lo].z()[:2], at[hi].z()[:2], at[lo].rheo("eta")[:2], at[hi].rheo("eta")[:2],
+                         nz, at[nz].rheo("eta_rot")[:2], at[hi].rheo("eta_rot")[:2]))
+
+    def rises(a, b):  # b above a by more than 2 combined standard errors
+        ea = a[1] if math.isfinite(a[1]) else 0.0
+        eb = b[1] if math.isfinite(b[1]) else 0.0
+        return b[0] - a[0] > 2.0 * math.hypot(ea, eb)
+
     if rows:
-        down = [r for r in rows if r[4] < r[3] and r[6] < r[5] and (r[7] == r[2] or r[9] < r[8])]
-        up = [r for r in rows if r[4] > r[3] and r[6] > r[5]]
-        v = CONFIRMED if len(down) == len(rows) else (REFUTED if len(up) == len(rows) else UNDECIDED)
-        why = "; ".join(f"phi {phi:g}: T~_A {lo:g} -> {hi:g}: Z {_fmt(z0)} -> {_fmt(z1)}, eta {_fmt(e0)} -> {_fmt(e1)}"
-                        + (f", eta_rot (T~_A {nz:g} -> {hi:g}) {_fmt(r0)} -> {_fmt(r1)}" if nz != hi else "")
+        pairs_of = [[(z0, z1), (e0, e1)] + ([(r0, r1)] if nz != hi else [])
+                    for _, lo, hi, z0, z1, e0, e1, nz, r0, r1 in rows]
+        against = [r for r, ps in zip(rows, pairs_of) if any(rises(a, b) for a, b in ps)]
+        falls = [r for r, ps in zip(rows, pairs_of) if all(b[0] < a[0] for a, b in ps)]
+        flat = [r for r, ps in zip(rows, pairs_of) if r not in against and r not in falls]
+        # confirmed: a fall of every measure at some phi, and no significant rise of any at any phi
+        v = CONFIRMED if falls and not against else (REFUTED if len(against) == len(rows) else UNDECIDED)
+        why = "; ".join(f"phi {phi:g}: T~_A {lo:g} -> {hi:g}: Z {_fmt(*z0)} -> {_fmt(*z1)}, eta {_fmt(*e0)} -> {_fmt(*e1)}"
+                        + (f", eta_rot (T~_A {nz:g} -> {hi:g}) {_fmt(*r0)} -> {_fmt(*r1)}" if nz != hi else "")
                         for phi, lo, hi, z0, z1, e0, e1, nz, r0, r1 in rows)
+        if flat:
+            why += ("; within 2 sigma of no change (not against the claim): "
+                    + ", ".join(f"phi {r[0]:g}" for r in flat))
+        if against:
+            why += "; a rise beyond 2 sigma at " + ", ".join(f"phi {r[0]:g}" for r in against)
     else:
         v, why = UNDECIDED, "no phi with two torques"
     out.append(("Active rotors are less in contact than passive ones; |T~_A| lowers eta and eta_rot", v, why))
