@@ -386,7 +386,7 @@ def boundary_table(comb, fit, phi_in, gap) -> list[str]:
     lines = ["| phi | " + " | ".join(f"T~_A on the boundary ({lab})" for _, _, lab in styles)
              + " | weakest striped T~_A run | strongest unstriped T~_A run |",
              "|---" * (len(styles) + 3) + "|"]
-    agree = total = 0
+    agree, total = [0] * len(styles), [0] * len(styles)
     for phi in _phis(pos):
         at = [c for c in pos if c.phi == phi]
         tb = [boundary_torque(fit, phi, pin, lg) for pin, lg, _ in styles]
@@ -396,14 +396,17 @@ def boundary_table(comb, fit, phi_in, gap) -> list[str]:
         cells += [f"{min(st):g}" if st else "-", f"{max(un):g}" if un else "-"]
         lines.append("| " + " | ".join(cells) + " |")
         for c in at:
-            if math.isfinite(tb[0]):
-                total += 1
-                agree += int((c.torque >= tb[0]) == c.striped)
-    if total:
-        lines += ["", f"With the measured phi_in and L_g, {agree} of {total} positive-torque points lie on the side "
-                      "the boundary predicts (striped above it); the boundary is a necessary condition of the study's "
-                      "appendix (a band must hold the particles it gathers), so points striped below it mean that the "
-                      "fitted width or the measured phi_in and gap do not describe those bands."]
+            for k, t in enumerate(tb):
+                if math.isfinite(t):
+                    total[k] += 1
+                    agree[k] += int((c.torque >= t) == c.striped)
+    if any(total):
+        lines += ["", "Positive-torque points on the side each boundary predicts (striped above it): "
+                  + "; ".join(f"{lab}: {a} of {n}" for (_, _, lab), a, n in zip(styles, agree, total) if n)
+                  + ". The boundary is the study's appendix's necessary condition (a band must hold the particles "
+                    "it gathers): points striped below it mean that the fitted width, phi_in or gap do not describe "
+                    "those bands; points unstriped above it, that the condition is not sufficient (or that their "
+                    "bands had not formed by the end of the run)."]
     return lines
 
 
