@@ -328,7 +328,8 @@ Report = namedtuple("Report", "prev_pos prev_h prev_clock out_i out_f")
 #: scene, and the rest is unused): lub / delta / xi_max / skip_contact the lubrication, jo /
 #: t_n / t_t / cn0 / ct0 the study's contact dashpot (c_n = 4 k_n t_n, else cn0; c_t = 6 k_t
 #: t_t, else ct0), scaled springs, diag (N, 3, 3) the one-body resistance, check_tol the
-#: residual bound of DirectSolver
+#: residual bound of DirectSolver, reuse / reuse_rtol the predictor's CG iterations with the
+#: start's factor (0: factor it) and their tolerance (DirectSolver reuse, REUSE_RTOL)
 PairLaw = namedtuple("PairLaw", "on lub delta xi_max skip_contact jo t_n t_t cn0 ct0 scaled diag check_tol reuse "
                                 "reuse_rtol")
 #: the block factorization of the listed pairs (solve.BlockSymbolic: its analysis, the slot of
