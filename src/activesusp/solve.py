@@ -817,26 +817,25 @@ class DirectSolver(Solver):
         predictor solves fall back). Hence not the default."""
         b = _flat_rhs(system, rhs)
         self._adopt(system)
+        got = None
         if reuse and self.reuses_factor:
             got = self._factor.reuse(system, b, self.REUSE_RTOL, self.reuse_limit())
             if got is not None:
-                x, A, it = got
                 self.reused += 1
-                dissipation = float(x @ b)
-                if not dissipation >= -1e-12 * float(np.linalg.norm(x)) * float(np.linalg.norm(b)):
-                    raise _not_spd(system, A, self.backend, f"x^T A x = b^T x = {dissipation:.3g} < 0")
-                info = SolveInfo(backend=self.backend, iterations=it, refactorized=False, reused_symbolic=True)
-                return self._finish(system, A, x, b, rhs, info, "The matrix is (nearly) singular.")
-            if self.reuse_limit() > 0:
+            elif self.reuse_limit() > 0:
                 self.reuse_fallbacks += 1
-        A, reused = self._factor.factor(system)
-        x = self._factor.solve(b)
+        if got is not None:
+            x, A, it = got
+            info = SolveInfo(backend=self.backend, iterations=it, refactorized=False, reused_symbolic=True)
+        else:
+            A, reused = self._factor.factor(system)
+            x = self._factor.solve(b)
+            info = SolveInfo(backend=self.backend, refactorized=True, reused_symbolic=reused)
         # b^T x = x^T A x >= 0 for SPD A (a cheap necessary check; the bound allows round-off
         # and underflow of a tiny b, where the product can come out as exactly 0)
         dissipation = float(x @ b)
         if not dissipation >= -1e-12 * float(np.linalg.norm(x)) * float(np.linalg.norm(b)):
             raise _not_spd(system, A, self.backend, f"x^T A x = b^T x = {dissipation:.3g} < 0")
-        info = SolveInfo(backend=self.backend, refactorized=True, reused_symbolic=reused)
         return self._finish(system, A, x, b, rhs, info,
                             "The matrix is (nearly) singular: check for particles without "
                             "drag, huge lubrication blocks (minimum gap too small) or "
