@@ -346,14 +346,14 @@ def figure_phase(comb, out, fit, phi_in_measured, gap_measured):
     ax.scatter([], [], c="C3", label="striped (S(k_y) verdict, window majority)")
     ax.scatter([], [], facecolors="none", edgecolors="k", label="not striped")
     if fit is not None:
-        p0, p1 = fit["p"]
-        styles = [(phi_in_measured, gap_measured, "C0-", rf"measured $\phi_{{in}}={phi_in_measured:.2f}$, $L_g={gap_measured:.1f}a$")]
-        styles += [(pin, 2.0, ls, rf"$\phi_{{in}}={pin}$, $L_g = 2a$") for pin, ls in ((0.7, "C2--"), (0.8, "C4-."), (0.9, "C5:"))]
-        for pin, lg, ls, lab in styles:
+        labels = [rf"measured $\phi_{{in}}={phi_in_measured:.2f}$, $L_g={gap_measured:.1f}a$"] + [
+            rf"$\phi_{{in}}={pin}$, $L_g = 2a$" for pin in ASSUMED_PHI_IN]
+        for (pin, lg), ls, lab in zip(boundary_styles(phi_in_measured, gap_measured), ("C0-", "C2--", "C4-.", "C5:"),
+                                      labels):
             if not (math.isfinite(pin) and math.isfinite(lg)):
                 continue
             ph = np.linspace(0.2, min(pin - 1e-3, 0.8), 200)
-            tb = (ph * lg / (pin - ph) - p1) / p0
+            tb = _boundary(fit, ph, pin, lg)
             ok = (tb > -20) & (tb < 200)
             ax.plot(tb[ok], ph[ok], ls, lw=1, label=lab)
     ax.set_xlim(-5, 130)
@@ -365,13 +365,28 @@ def figure_phase(comb, out, fit, phi_in_measured, gap_measured):
     return _save(fig, out, "phase_diagram")
 
 
-def boundary_torque(fit, phi, phi_in, gap):
-    """The torque on the conservation boundary at ``phi``: the fitted L_s(T~_A) = p0 T~_A + p1 equal
-    to phi L_g / (phi_in - phi) (nan where phi >= phi_in: no band can hold the particles)."""
-    if fit is None or not (math.isfinite(phi_in) and math.isfinite(gap)) or phi >= phi_in:
-        return math.nan
+#: the in-band area fractions the study's appendix assumes for its boundaries (with L_g = 2 a)
+ASSUMED_PHI_IN = (0.7, 0.8, 0.9)
+
+
+def boundary_styles(phi_in, gap):
+    """(phi_in, L_g) of the boundaries drawn and tabulated: the measured ones, then the appendix's."""
+    return [(phi_in, gap)] + [(pin, 2.0) for pin in ASSUMED_PHI_IN]
+
+
+def _boundary(fit, phi, phi_in, gap):
+    """The fitted L_s(T~_A) = p0 T~_A + p1 equal to phi L_g / (phi_in - phi), solved for T~_A
+    (``phi`` a number or an array below phi_in)."""
     p0, p1 = fit["p"]
     return (phi * gap / (phi_in - phi) - p1) / p0
+
+
+def boundary_torque(fit, phi, phi_in, gap):
+    """The torque on the conservation boundary at ``phi`` (nan where phi >= phi_in: no band can
+    hold the particles)."""
+    if fit is None or not (math.isfinite(phi_in) and math.isfinite(gap)) or phi >= phi_in:
+        return math.nan
+    return _boundary(fit, phi, phi_in, gap)
 
 
 def boundary_table(comb, fit, phi_in, gap) -> list[str]:
@@ -380,8 +395,8 @@ def boundary_table(comb, fit, phi_in, gap) -> list[str]:
     lie on the side the measured boundary predicts (striped above it)."""
     if fit is None:
         return []
-    styles = [(phi_in, gap, f"measured phi_in {phi_in:.2f}, L_g {gap:.1f} a")]
-    styles += [(pin, 2.0, f"phi_in {pin}, L_g 2 a") for pin in (0.7, 0.8, 0.9)]
+    labels = [f"measured phi_in {phi_in:.2f}, L_g {gap:.1f} a"] + [f"phi_in {pin}, L_g 2 a" for pin in ASSUMED_PHI_IN]
+    styles = [(pin, lg, lab) for (pin, lg), lab in zip(boundary_styles(phi_in, gap), labels)]
     pos = [c for c in _shear(comb) if c.torque > 0]
     lines = ["| phi | " + " | ".join(f"T~_A on the boundary ({lab})" for _, _, lab in styles)
              + " | weakest striped T~_A run | strongest unstriped T~_A run |",

@@ -57,7 +57,7 @@ from report import main as report_main  # noqa: E402
 from save_results import main as save_results  # noqa: E402
 
 from activesusp.errors import SceneError  # noqa: E402
-from activesusp.runner import _read_summary, holds_run, pack_run, parked_summary, unpack_run  # noqa: E402
+from activesusp.runner import _read_summary, estimate, holds_run, pack_run, parked_summary, unpack_run  # noqa: E402
 from activesusp.scene import Scene  # noqa: E402
 from activesusp.sweep import list_points, parse_grid, sweep  # noqa: E402
 
@@ -160,8 +160,6 @@ def measured_rate(scene: Scene, costs: list[tuple]) -> tuple[float | None, str]:
     torques measured at that N, phi and flow (at least half the nearest one's); else
     runner.estimate scaled by the measured / estimated ratio at the nearest phi (the model's
     shape, the machine's scale). (None, "") without any measurement."""
-    from activesusp.runner import estimate
-
     n, phi = scene.system.n, scene.system.phi
     if scene.system.initial:
         summ = _read_summary(Path(scene.system.initial))
@@ -239,18 +237,19 @@ def main(argv=None):
                    help="pack the unfinished points of the stages (default: every stage) for a later session, and exit")
     args = p.parse_args(argv)
     base = Scene.load(HERE / "stripes.toml")
+    runs_base = Path(args.runs or "runs/study")
     if args.park:
-        failed = park(args.stage or list(STAGES), Path(args.runs or "runs/study"))
+        failed = park(args.stage or list(STAGES), runs_base)
         if failed:
             sys.exit(f"not parked (still running: stop them with SIGTERM and park again): {', '.join(failed)}")
         return
     stages = list(STAGES) if args.list else (args.stage or ["width_fit"])
     total = 0.0
     costs = measured_costs()
-    rerun = sources_to_rerun(base, Path(args.runs or "runs/study"))
+    rerun = sources_to_rerun(base, runs_base)
     for stage in stages:
         grid_items, fixed, *source = STAGES[stage]
-        runs = Path(args.runs or "runs/study") / stage
+        runs = runs_base / stage
         if source:  # a protocol: starts from another stage's finished point
             src = source_directory(runs, *source[0])
             if src is None and tuple(source[0]) not in rerun:
@@ -274,9 +273,8 @@ def main(argv=None):
                     print(f"   {r['name']}: unpacked from {a} (parked at strain {s.get('strain', 0.0):.4g})")
             rows = list_points(scene, grid, runs)
         for r in rows:
-            target = scene.with_overrides([f"{k}={v}" for k, v in r["point"].items()])
+            target = r["target"] = scene.with_overrides([f"{k}={v}" for k, v in r["point"].items()])
             if r["cpu_s"]:  # the strain left (sweep's estimate) at the measured rate of similar points
-                from activesusp.runner import estimate
                 model = estimate(target).get("seconds_per_strain")
                 rate, how = measured_rate(target, costs)
                 if rate and model:
@@ -306,13 +304,11 @@ def main(argv=None):
             print(f"   {stage}: nothing left to run")
             continue
 
-        def saved(done, n, name, status, runs=runs, stage=stage, rows=rows, scene=scene):
+        def saved(done, n, name, status, runs=runs, stage=stage, rows=rows):
             print(f"[{done}/{n}] {name}: {status}", flush=True)
-            save_results([str(runs), "--name", stage] + [f"--keep-checkpoint={n}" for n in sources(stage)])
+            save_results([str(runs), "--name", stage] + [f"--keep-checkpoint={src}" for src in sources(stage)])
             for r in rows:
-                if archive(stage, r["name"]).is_file() and (DATA / stage / r["name"] / "summary.json").is_file() \
-                        and committed(stage, r["name"], scene.with_overrides(
-                            [f"{k}={v}" for k, v in r["point"].items()])):
+                if archive(stage, r["name"]).is_file() and committed(stage, r["name"], r["target"]):
                     archive(stage, r["name"]).unlink()  # saved: the parked run is no longer needed
             report_main([])  # docs/reproduction.md always matches the committed data
 
