@@ -801,7 +801,7 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
         v, why = UNDECIDED, "no torque with striped points at two phi"
     out.append(("Larger phi gives fewer stripes and narrower gaps", v, why))
     # 5. fewer contacts with |T|, |T| lowers eta and eta_rot (a rise within 2 sigma is not against it)
-    rows = []
+    rows, strains = [], {}
     for phi in _phis(sh):
         at = {c.torque: c for c in sh if c.phi == phi}
         pos_t = sorted(t for t in at if t > 0)
@@ -810,6 +810,7 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
             nz = min(pos_t)  # eta_rot is undefined at T~_A = 0: its comparison starts at the weakest torque
             rows.append((phi, lo, hi, at[lo].z()[:2], at[hi].z()[:2], at[lo].rheo("eta")[:2], at[hi].rheo("eta")[:2],
                          nz, at[nz].rheo("eta_rot")[:2], at[hi].rheo("eta_rot")[:2]))
+            strains[phi] = sorted({at[t].strain for t in (lo, hi, nz)})
 
     def rises(a, b):  # b above a by more than 2 combined standard errors
         ea = a[1] if math.isfinite(a[1]) else 0.0
@@ -832,6 +833,12 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
                     + ", ".join(f"phi {r[0]:g}" for r in flat))
         if against:
             why += "; a rise beyond 2 sigma at " + ", ".join(f"phi {r[0]:g}" for r in against)
+        # a comparison across runs of different lengths mixes development with the torque's effect
+        mixed = [(phi, st) for phi, st in strains.items() if len(st) > 1]
+        if mixed:
+            why += ("; compared across run lengths (a longer run can still be developing in the shorter's "
+                    "window): " + ", ".join(f"phi {phi:g} at strains {' and '.join(f'{x:.0f}' for x in st)}"
+                                           for phi, st in mixed))
     else:
         v, why = UNDECIDED, "no phi with two torques"
     out.append(("Active rotors are less in contact than passive ones; |T~_A| lowers eta and eta_rot", v, why))
