@@ -64,8 +64,8 @@ def quantization_error(width: float, m: float) -> float:
     return abs(width) / (m * math.sqrt(12.0))
 
 
-STEADY_STAGES = ("width_fit", "width_more", "width_seed2", "width_seed3", "signs", "phase_06", "phase_07", "long",
-                 "long_03", "reverse", "extension")
+STEADY_STAGES = ("width_fit", "width_more", "width_seed2", "width_seed3", "signs", "signs_more", "phase_06", "phase_07",
+                 "long", "long_03", "reverse", "extension")
 
 
 # ----------------------------------------------------------------------------------- data

@@ -8,7 +8,8 @@ sessions, every finished point's compact results saved into the repository as it
 Stages, highest value first (the issue's budget note): ``width_fit`` (the stripe width against
 T~_A at phi 0.4 and 0.5, the points of the linear fit), ``width_more`` (phi 0.3),
 ``width_seed2`` (the fit points' second seeds), ``signs`` (T~_A = 0 and < 0 at phi 0.5, where
-the study finds no stripes), ``phase_06`` and ``phase_07`` (the phase boundary at phi 0.6, 0.7,
+the study finds no stripes), ``signs_more`` (T~_A = -20, -60 at phi 0.4 and 0.3: the rheology for
+both signs of the torque at every phi of the fit), ``phase_06`` and ``phase_07`` (the phase boundary at phi 0.6, 0.7,
 T~_A 20-110), ``long`` (phi 0.4 at T~_A 40-80 to strain 200: their onset is late), ``long_03`` (phi 0.3 to
 strain 300: at strain 100 the band signal still grows),
 ``reverse`` (phi 0.5 at -gammadot with the same *relative* torque: the mirror image of the
@@ -71,6 +72,9 @@ STAGES = {
     # conservation width)
     "width_seed3": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.5,0.4"], ["system.seed=3"]),
     "signs": (["interactions.active_torque.torque=0,-20,-60", "system.phi=0.5"], []),
+    # the rheology against the torque of both signs at every phi of the fit (and lambda_odd / even
+    # there: Psi_1 at -T~_A beside the +T~_A points of width_fit / width_more)
+    "signs_more": (["interactions.active_torque.torque=-20,-60", "system.phi=0.4,0.3"], []),
     "phase_06": (["interactions.active_torque.torque=60,20,110", "system.phi=0.6"], []),
     "long": (["interactions.active_torque.torque=40,60,80", "system.phi=0.4"], ["run.strain=200"]),
     "long_03": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.3"], ["run.strain=300"]),
