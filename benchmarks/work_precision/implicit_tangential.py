@@ -1,0 +1,217 @@
+"""Fewer steps with implicit tangential springs? A probe (issue 13: "an implicit treatment of the
+contact springs"; benchmarks/work_precision/slip_bound.md: without the slip bound phi 0.7 loses
+contacts; pec.md: so does a step with half Heun's stability interval).
+
+The explicit step gives a sticking contact the spring force k_t xi of the stretch at the start
+of the solve. Backward Euler for that force over the step, k_t (xi + dt u_t) with u_t the
+contact's tangential slip speed (linear in the unknown velocities: u_t = b . x + u_aff over the
+pair's six degrees of freedom x = (Delta_i, Omega_i, Delta_j, Omega_j)), is a dashpot of
+coefficient c = k_t dt on the slip: the pair block gains c b b^T and the right-hand side
+-c u_aff b, and the stretch advance, which already integrates the solved slip, then makes the
+next step's explicit force exactly the implicit one. A relaxation at rate lambda becomes one at
+lambda / (1 + lambda dt) (lambda dt < 1 for any dt: inside Heun's interval). Applied to sticking
+contacts only (k_t |xi| < 0.99 mu k_n |h|: a sliding contact's force is the Coulomb bound, which
+the dashpot must not resist), with dt the previous step's (the step is chosen after the solve).
+
+This is a probe, not an option: :class:`ImplicitTangential` is an interaction added to a built
+simulation on the generic step (pair_forces gives its part of the contact force to the stress).
+
+One run: the study's scene (examples/study/stripes.toml) at N = 500, phi, T~_A, seed; warmed to
+strain 2 with the default step, then STRAIN units on the generic step with run.slip_bound on or
+off and the implicit springs on or off; eta and Z sampled every 0.1 strain (as pec.py). Prints
+one JSON line (implicit_tangential.jsonl; --table prints implicit_tangential.md's table).
+
+    python benchmarks/work_precision/implicit_tangential.py TORQUE PHI MODE on|off SEED STRAIN
+    python benchmarks/work_precision/implicit_tangential.py --table
+
+MODE: explicit (the default step), implicit (the dashpot on the contacts sticking at the start of
+the solve), implicit_coulomb (the Coulomb bound inside the solve: a contact whose implicit force
+would exceed it is taken off the implicit set and the system solved again, ImplicitTangential.solve).
+"""
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import attrs
+import numpy as np
+
+from activesusp._kernels.contact import pair_stiffness
+from activesusp.interactions.base import Interaction
+from activesusp.scene import Scene
+from activesusp.stress import measures
+
+ROOT = Path(__file__).resolve().parents[2]
+HERE = Path(__file__).resolve().parent
+WARM = 2.0
+STICK = 0.99
+
+
+class ImplicitTangential(Interaction):
+    """The backward-Euler increment k_t dt u_t of the sticking contacts' tangential springs, as a
+    pair resistance (module docstring)."""
+
+    name = "implicit_tangential"
+    pair_resistance = True
+    pairwise = True
+
+    def __init__(self, contact, active_set=False):
+        super().__init__()
+        self.contact = contact
+        self.active_set = active_set
+        self.sliding = None  # (ctx, pair indices) taken off the implicit set in this solve's iteration
+        self.iterations = []
+
+    def solve(self, solve_velocities, ctx, x0=None, reuse=False):
+        """The solve with the Coulomb bound inside it (``active_set``): a contact whose implicit
+        force k_t |xi + dt u_t| would exceed mu k_n |h| slides in this step, so it is taken off
+        the implicit set and the system solved again, until no contact leaves (at most 4)."""
+        self.sliding = (ctx, np.zeros(0, dtype=np.int64))
+        delta = solve_velocities(ctx, x0, reuse)
+        if not self.active_set:
+            return delta
+        for it in range(4):
+            q, c, b, u_aff = self._terms(ctx)
+            if q.size == 0:
+                break
+            d = delta.reshape(-1, 3)
+            x = np.concatenate([d[ctx.pi[q]], d[ctx.pj[q]]], axis=1)
+            ut = np.einsum("ij,ij->i", b, x) + u_aff
+            xi = self.contact.stretch(ctx)[q]
+            kn, kt, mu = self.contact.kn, self.contact.kt, float(self.contact.spec.mu)
+            h = ctx.dist[q] - ctx.radius[ctx.pi[q]] - ctx.radius[ctx.pj[q]]
+            dtv = float(getattr(self.sim.ctx, "dt", 0.0) or 0.0)
+            xi_new = xi + dtv * ut[:, None] * b[:, 3:5]
+            over = kt * np.hypot(xi_new[:, 0], xi_new[:, 1]) > mu * kn * (-h)
+            if not over.any():
+                break
+            self.sliding = (ctx, np.union1d(self.sliding[1], q[over]))
+            delta = solve_velocities(ctx, delta, reuse)
+        self.iterations.append(it if q.size else 0)
+        return delta
+
+    def _terms(self, ctx):
+        """(pairs q, c, b (m, 6), u_aff (m,)) of the sticking contacts of ctx."""
+        sim = self.sim
+        dt = float(getattr(sim.ctx, "dt", 0.0) or 0.0) if sim.ctx is not None else 0.0
+        c_spec = self.contact.spec
+        kn, kt, mu = self.contact.kn, self.contact.kt, float(c_spec.mu)
+        a = ctx.radius
+        ai, aj = a[ctx.pi], a[ctx.pj]
+        h = ctx.dist - ai - aj
+        xi = self.contact.stretch(ctx)
+        stuck = (h < 0.0) & (kt * np.hypot(xi[:, 0], xi[:, 1]) < STICK * mu * kn * (-h))
+        if self.sliding is not None and self.sliding[0] is ctx and self.sliding[1].size:
+            stuck[self.sliding[1]] = False
+        q = np.nonzero(stuck)[0]
+        if dt <= 0.0 or q.size == 0:
+            return q[:0], np.zeros(0), np.zeros((0, 6)), np.zeros(0)
+        scaled = bool(self.contact.scaled)
+        ktp = np.array([pair_stiffness(kn, kt, float(ai[k]), float(aj[k]), scaled)[1] for k in q])
+        c = ktp * dt
+        n = ctx.rij[q] / ctx.dist[q, None]
+        t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+        b = np.stack([-t[:, 0], -t[:, 1], -ai[q], t[:, 0], t[:, 1], -aj[q]], axis=1)
+        L = ctx.L
+        omega_inf = 0.5 * (L[1, 0] - L[0, 1])
+        Lr = ctx.rij[q] @ L.T
+        u_aff = np.einsum("ij,ij->i", t, Lr) - (ai[q] + aj[q]) * omega_inf
+        return q, c, b, u_aff
+
+    def resistance(self, ctx, diag, blocks, F, T):
+        if blocks is None:
+            return
+        q, c, b, u_aff = self._terms(ctx)
+        if q.size == 0:
+            return
+        blocks[q] += c[:, None, None] * b[:, :, None] * b[:, None, :]
+        g = -(c * u_aff)[:, None] * b  # the affine part's generalized force on (i, j)
+        i, j = ctx.pi[q], ctx.pj[q]
+        np.add.at(F, i, g[:, 0:2])
+        np.add.at(T, i, g[:, 2])
+        np.add.at(F, j, g[:, 3:5])
+        np.add.at(T, j, g[:, 5])
+
+    def pair_forces(self, ctx, delta):
+        out = np.zeros((ctx.pi.shape[0], 2))
+        q, c, b, u_aff = self._terms(ctx)
+        if q.size == 0:
+            return out
+        d = delta.reshape(-1, 3)
+        x = np.concatenate([d[ctx.pi[q]], d[ctx.pj[q]]], axis=1)
+        ut = np.einsum("ij,ij->i", b, x) + u_aff
+        t = b[:, 3:5]  # the tangent t = (-n_y, n_x)
+        out[q] = (c * ut)[:, None] * t  # on i from j: k_t dt u_t t, as k_t xi
+        return out
+
+
+def table():
+    """The table of implicit_tangential.md (with pec.jsonl's default pc runs at phi 0.7 as the reference)."""
+    rows = [json.loads(l) for l in open(HERE / "implicit_tangential.jsonl")]
+    ref = [json.loads(l) for l in open(HERE / "pec.jsonl")]
+    ref = [r for r in ref if r["phi"] == 0.7 and r["mode"] == "pc"]
+    for r in ref: r["mode"], r["slip"] = "explicit (pc default)", "on"
+    groups = {}
+    for r in ref + rows:
+        groups.setdefault((r["mode"], r["slip"]), []).append(r)
+    def comb(rs, k):
+        v = np.array([r[k] for r in rs]); e = np.array([r[k + "_err"] for r in rs])
+        inrun = float(np.sqrt(np.mean(e**2)) / np.sqrt(v.size))
+        return v.mean(), inrun if v.size == 1 else max(v.std(ddof=1) / np.sqrt(v.size), inrun)
+    R = {k: comb(groups[("explicit (pc default)", "on")], k) for k in ("eta", "Z")}
+    print("| tangential springs | slip bound | seeds | steps/strain | solves per step | eta | Z | against the default: eta, Z (sigma) | per seed Z |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for (mode, slip), rs in groups.items():
+        st = np.mean([r["steps_per_strain"] for r in rs])
+        sol = 2 * (1 + np.mean([r.get("extra_solves_per_step", 0.0) for r in rs]))
+        e, z = comb(rs, "eta"), comb(rs, "Z")
+        d = "" if mode.startswith("explicit (pc") else ", ".join(
+            "%+.1f%% (%+.1f)" % (100 * (g[0]-R[k][0])/R[k][0], (g[0]-R[k][0])/np.hypot(g[1], R[k][1])) for k, g in (("eta", e), ("Z", z)))
+        zs = " / ".join("%.3f" % r["Z"] for r in rs)
+        print(f"| {mode} | {slip} | {','.join(str(r['seed']) for r in rs)} | {st:.0f} | {sol:.1f} | {e[0]:.2f} +- {e[1]:.2f} | {z[0]:.3f} +- {z[1]:.3f} | {d} | {zs} |")
+
+
+def main(argv):
+    if argv and argv[0] == "--table":
+        return table()
+    torque, phi, mode, slip, seed, strain = (float(argv[0]), float(argv[1]), argv[2], argv[3], int(argv[4]),
+                                             float(argv[5]))
+    if mode not in ("explicit", "implicit", "implicit_coulomb") or slip not in ("on", "off"):
+        raise SystemExit("give explicit|implicit|implicit_coulomb and on|off")
+    sc = Scene.load(ROOT / "examples" / "study" / "stripes.toml").with_overrides(
+        ["system.n=500", f"system.phi={phi}", f"system.seed={seed}", f"interactions.active_torque.torque={torque}"])
+    sim = sc.build_simulation()
+    sim.run(strain=WARM)
+    sim.fast_path = None
+    sim.integrator = attrs.evolve(sim.integrator, slip_bound=slip == "on")
+    contact = next(i for i in sim.interactions if i.name == "frictional_contact")
+    probe = None
+    if mode.startswith("implicit"):
+        probe = ImplicitTangential(contact, active_set=mode == "implicit_coulomb")
+        probe.attach(sim)
+        sim.interactions.append(probe)
+        plain = sim.solve_velocities
+        sim.solve_velocities = lambda ctx, x0=None, reuse=False: probe.solve(plain, ctx, x0, reuse)
+    k0, t0 = sim.steps_run, time.process_time()
+    eta, z = [], []
+    for k in range(1, int(round(strain / 0.1)) + 1):
+        sim.run(strain=WARM + 0.1 * k)
+        ctx, delta = sim.instantaneous()
+        eta.append(measures(sim, ctx, delta)["eta"])
+        z.append(contact.log(ctx)["Z"])
+
+    def block_error(x, nb=10):
+        bl = np.array([c.mean() for c in np.array_split(np.asarray(x), nb)])
+        return float(bl.std(ddof=1) / np.sqrt(nb))
+
+    print(json.dumps(dict(torque=torque, phi=phi, n=500, mode=mode, slip=slip, md=float(sim.integrator.max_displacement),
+                          seed=seed, strain=strain, steps_per_strain=(sim.steps_run - k0) / strain,
+                          cpu_s=time.process_time() - t0, eta=float(np.mean(eta)), eta_err=block_error(eta),
+                          Z=float(np.mean(z)), Z_err=block_error(z),
+                          extra_solves_per_step=(float(np.sum(probe.iterations)) / max(1, len(probe.iterations)))
+                          if probe is not None else 0.0)), flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
