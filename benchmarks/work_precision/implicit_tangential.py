@@ -26,7 +26,9 @@ one JSON line (implicit_tangential.jsonl; --table prints implicit_tangential.md'
 
 MODE: explicit (the default step), implicit (the dashpot on the contacts sticking at the start of
 the solve), implicit_coulomb (the Coulomb bound inside the solve: a contact whose implicit force
-would exceed it is taken off the implicit set and the system solved again, ImplicitTangential.solve).
+would exceed it is taken off the implicit set and the system solved again, ImplicitTangential.solve),
+implicit_limited (no re-solve: each contact's dashpot limited to its Coulomb margin over the slip
+the last step's velocities give it, c <= (mu k_n |h| - k_t |xi|) abar / |u_est|).
 """
 
 import json
@@ -56,10 +58,11 @@ class ImplicitTangential(Interaction):
     pair_resistance = True
     pairwise = True
 
-    def __init__(self, contact, active_set=False):
+    def __init__(self, contact, active_set=False, limited=False):
         super().__init__()
         self.contact = contact
         self.active_set = active_set
+        self.limited = limited
         self.sliding = None  # (ctx, pair indices) taken off the implicit set in this solve's iteration
         self.iterations = []
 
@@ -117,6 +120,16 @@ class ImplicitTangential(Interaction):
         omega_inf = 0.5 * (L[1, 0] - L[0, 1])
         Lr = ctx.rij[q] @ L.T
         u_aff = np.einsum("ij,ij->i", t, Lr) - (ai[q] + aj[q]) * omega_inf
+        if self.limited:
+            # no re-solve: the implicit increment c |u| may not exceed the contact's Coulomb margin
+            # for the slip the last step's velocities give it here (c <= margin / |u_est|)
+            d = sim.delta.reshape(-1, 3)
+            x = np.concatenate([d[ctx.pi[q]], d[ctx.pj[q]]], axis=1)
+            u_est = np.abs(np.einsum("ij,ij->i", b, x) + u_aff)
+            abar = 0.5 * (ai[q] + aj[q]) if scaled else np.ones(q.size)
+            margin = abar * (mu * kn * (-h[q]) - kt * np.hypot(xi[q, 0], xi[q, 1]))
+            with np.errstate(divide="ignore"):
+                c = np.minimum(c, np.where(u_est > 0.0, margin / u_est, np.inf))
         return q, c, b, u_aff
 
     def resistance(self, ctx, diag, blocks, F, T):
@@ -177,8 +190,8 @@ def main(argv):
         return table()
     torque, phi, mode, slip, seed, strain = (float(argv[0]), float(argv[1]), argv[2], argv[3], int(argv[4]),
                                              float(argv[5]))
-    if mode not in ("explicit", "implicit", "implicit_coulomb") or slip not in ("on", "off"):
-        raise SystemExit("give explicit|implicit|implicit_coulomb and on|off")
+    if mode not in ("explicit", "implicit", "implicit_coulomb", "implicit_limited") or slip not in ("on", "off"):
+        raise SystemExit("give explicit|implicit|implicit_coulomb|implicit_limited and on|off")
     sc = Scene.load(ROOT / "examples" / "study" / "stripes.toml").with_overrides(
         ["system.n=500", f"system.phi={phi}", f"system.seed={seed}", f"interactions.active_torque.torque={torque}"])
     sim = sc.build_simulation()
@@ -188,7 +201,7 @@ def main(argv):
     contact = next(i for i in sim.interactions if i.name == "frictional_contact")
     probe = None
     if mode.startswith("implicit"):
-        probe = ImplicitTangential(contact, active_set=mode == "implicit_coulomb")
+        probe = ImplicitTangential(contact, active_set=mode == "implicit_coulomb", limited=mode == "implicit_limited")
         probe.attach(sim)
         sim.interactions.append(probe)
         plain = sim.solve_velocities
