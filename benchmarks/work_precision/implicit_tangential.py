@@ -27,7 +27,8 @@ one JSON line (implicit_tangential.jsonl; --table prints implicit_tangential.md'
 MODE: explicit (the default step), implicit (the dashpot on the contacts sticking at the start of
 the solve), implicit_coulomb (the Coulomb bound inside the solve: a contact whose implicit force
 would exceed it is taken off the implicit set and the system solved again, ImplicitTangential.solve),
-implicit_limited (no re-solve: each contact's dashpot limited to its Coulomb margin over the slip
+implicit_coulomb_warm (the same, each solve's active set started from the last solve's sliding
+pairs), implicit_limited (no re-solve: each contact's dashpot limited to its Coulomb margin over the slip
 the last step's velocities give it, c <= (mu k_n |h| - k_t |xi|) abar / |u_est|).
 """
 
@@ -58,11 +59,13 @@ class ImplicitTangential(Interaction):
     pair_resistance = True
     pairwise = True
 
-    def __init__(self, contact, active_set=False, limited=False):
+    def __init__(self, contact, active_set=False, limited=False, warm=False):
         super().__init__()
         self.contact = contact
         self.active_set = active_set
         self.limited = limited
+        self.warm = warm  # start each solve's active set from the last solve's sliding pairs
+        self.last_sliding = set()
         self.sliding = None  # (ctx, pair indices) taken off the implicit set in this solve's iteration
         self.iterations = []
 
@@ -70,7 +73,11 @@ class ImplicitTangential(Interaction):
         """The solve with the Coulomb bound inside it (``active_set``): a contact whose implicit
         force k_t |xi + dt u_t| would exceed mu k_n |h| slides in this step, so it is taken off
         the implicit set and the system solved again, until no contact leaves (at most 4)."""
-        self.sliding = (ctx, np.zeros(0, dtype=np.int64))
+        start = np.zeros(0, dtype=np.int64)
+        if self.warm and self.last_sliding:
+            keys = ctx.pi.astype(np.int64) * ctx.n + ctx.pj
+            start = np.nonzero(np.isin(keys, np.fromiter(self.last_sliding, dtype=np.int64)))[0]
+        self.sliding = (ctx, start)
         delta = solve_velocities(ctx, x0, reuse)
         if not self.active_set:
             return delta
@@ -92,6 +99,9 @@ class ImplicitTangential(Interaction):
             self.sliding = (ctx, np.union1d(self.sliding[1], q[over]))
             delta = solve_velocities(ctx, delta, reuse)
         self.iterations.append(it if q.size else 0)
+        if self.warm:
+            sl = self.sliding[1]
+            self.last_sliding = set((ctx.pi[sl].astype(np.int64) * ctx.n + ctx.pj[sl]).tolist())
         return delta
 
     def _terms(self, ctx):
@@ -190,8 +200,9 @@ def main(argv):
         return table()
     torque, phi, mode, slip, seed, strain = (float(argv[0]), float(argv[1]), argv[2], argv[3], int(argv[4]),
                                              float(argv[5]))
-    if mode not in ("explicit", "implicit", "implicit_coulomb", "implicit_limited") or slip not in ("on", "off"):
-        raise SystemExit("give explicit|implicit|implicit_coulomb|implicit_limited and on|off")
+    modes = ("explicit", "implicit", "implicit_coulomb", "implicit_coulomb_warm", "implicit_limited")
+    if mode not in modes or slip not in ("on", "off"):
+        raise SystemExit(f"give one of {', '.join(modes)} and on|off")
     sc = Scene.load(ROOT / "examples" / "study" / "stripes.toml").with_overrides(
         ["system.n=500", f"system.phi={phi}", f"system.seed={seed}", f"interactions.active_torque.torque={torque}"])
     sim = sc.build_simulation()
@@ -201,7 +212,8 @@ def main(argv):
     contact = next(i for i in sim.interactions if i.name == "frictional_contact")
     probe = None
     if mode.startswith("implicit"):
-        probe = ImplicitTangential(contact, active_set=mode == "implicit_coulomb", limited=mode == "implicit_limited")
+        probe = ImplicitTangential(contact, active_set=mode.startswith("implicit_coulomb"),
+                                   limited=mode == "implicit_limited", warm=mode == "implicit_coulomb_warm")
         probe.attach(sim)
         sim.interactions.append(probe)
         plain = sim.solve_velocities
