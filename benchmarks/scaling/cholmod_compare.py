@@ -23,14 +23,13 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import pathlib  # noqa: E402
-import statistics  # noqa: E402
 import sys  # noqa: E402
-import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 import scipy.sparse as sp  # noqa: E402
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from factor_reuse import timed as timed_s  # noqa: E402
 from full_model import FULL, build, capture  # noqa: E402
 
 from activesusp.solve import BlockSymbolic  # noqa: E402
@@ -52,14 +51,9 @@ def assembled(n, diag, pi, pj, blocks):
     return A
 
 
-def timed(f, reps=15):
-    f()
-    out = []
-    for _ in range(reps):
-        c = time.perf_counter()
-        f()
-        out.append(time.perf_counter() - c)
-    return 1e3 * min(out), 1e3 * statistics.median(out)
+def timed(f):
+    """min and median of 15 (factor_reuse.timed), in ms."""
+    return tuple(1e3 * t for t in timed_s(f))
 
 
 def main():

@@ -34,7 +34,6 @@ the last step's velocities give it, c <= (mu k_n |h| - k_t |xi|) abar / |u_est|)
 
 import json
 import sys
-import time
 from pathlib import Path
 
 import attrs
@@ -43,11 +42,10 @@ import numpy as np
 from activesusp._kernels.contact import pair_stiffness
 from activesusp.interactions.base import Interaction
 from activesusp.scene import Scene
-from activesusp.stress import measures
+from pec import WARM, sample  # the same warm-up and sampling as pec.py
 
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
-WARM = 2.0
 STICK = 0.99
 
 
@@ -218,22 +216,9 @@ def main(argv):
         sim.interactions.append(probe)
         plain = sim.solve_velocities
         sim.solve_velocities = lambda ctx, x0=None, reuse=False: probe.solve(plain, ctx, x0, reuse)
-    k0, t0 = sim.steps_run, time.process_time()
-    eta, z = [], []
-    for k in range(1, int(round(strain / 0.1)) + 1):
-        sim.run(strain=WARM + 0.1 * k)
-        ctx, delta = sim.instantaneous()
-        eta.append(measures(sim, ctx, delta)["eta"])
-        z.append(contact.log(ctx)["Z"])
-
-    def block_error(x, nb=10):
-        bl = np.array([c.mean() for c in np.array_split(np.asarray(x), nb)])
-        return float(bl.std(ddof=1) / np.sqrt(nb))
-
+    got = sample(sim, contact, strain)
     print(json.dumps(dict(torque=torque, phi=phi, n=500, mode=mode, slip=slip, md=float(sim.integrator.max_displacement),
-                          seed=seed, strain=strain, steps_per_strain=(sim.steps_run - k0) / strain,
-                          cpu_s=time.process_time() - t0, eta=float(np.mean(eta)), eta_err=block_error(eta),
-                          Z=float(np.mean(z)), Z_err=block_error(z),
+                          seed=seed, **got,
                           extra_solves_per_step=(float(np.sum(probe.iterations)) / max(1, len(probe.iterations)))
                           if probe is not None else 0.0)), flush=True)
 

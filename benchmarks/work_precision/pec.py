@@ -73,6 +73,20 @@ def pec_step(self, remaining=None):
     sim._pec_carry = (new, delta_p)
 
 
+def sample(sim, contact, strain):
+    """Run ``strain`` units from the warm-up, eta (on a fresh solve) and Z every 0.1 strain: the
+    means with their 10-block errors, the steps per strain and the CPU seconds."""
+    k0, t0 = sim.steps_run, time.process_time()
+    eta, z = [], []
+    for k in range(1, int(round(strain / 0.1)) + 1):
+        sim.run(strain=WARM + 0.1 * k)
+        ctx, delta = sim.instantaneous()
+        eta.append(measures(sim, ctx, delta)["eta"])
+        z.append(contact.log(ctx)["Z"])
+    return dict(strain=strain, steps_per_strain=(sim.steps_run - k0) / strain, cpu_s=time.process_time() - t0,
+                eta=float(np.mean(eta)), eta_err=block_error(eta), Z=float(np.mean(z)), Z_err=block_error(z))
+
+
 def block_error(x, nb=10):
     b = np.array([c.mean() for c in np.array_split(np.asarray(x), nb)])
     return float(b.std(ddof=1) / np.sqrt(nb))
@@ -128,16 +142,7 @@ def main(argv):
     if mode == "pec":
         stepper_module.Stepper.step = pec_step
     contact = next(i for i in sim.interactions if i.name == "frictional_contact")
-    k0, t0 = sim.steps_run, time.process_time()
-    eta, z = [], []
-    for k in range(1, int(round(strain / 0.1)) + 1):
-        sim.run(strain=WARM + 0.1 * k)
-        ctx, delta = sim.instantaneous()
-        eta.append(measures(sim, ctx, delta)["eta"])
-        z.append(contact.log(ctx)["Z"])
-    print(json.dumps(dict(torque=torque, phi=phi, n=n, mode=mode, md=md, seed=seed, strain=strain,
-                          steps_per_strain=(sim.steps_run - k0) / strain, cpu_s=time.process_time() - t0,
-                          eta=float(np.mean(eta)), eta_err=block_error(eta), Z=float(np.mean(z)), Z_err=block_error(z),
+    print(json.dumps(dict(torque=torque, phi=phi, n=n, mode=mode, md=md, seed=seed, **sample(sim, contact, strain),
                           reused=getattr(sim, "pec_reused", 0))), flush=True)
 
 
