@@ -676,6 +676,17 @@ def _fmt(v, e=None, nd=3):
     return s if e is None or not math.isfinite(e) else f"{s} +- {e:.2g}"
 
 
+def _seed_verdicts(c) -> str:
+    """The strain of each seed of ``c`` and, where the seeds disagree, which was striped."""
+    if len({p.strain for p in c.runs}) == 1 and len(set(c.striped_votes())) == 1:
+        return f"strain {c.runs[0].strain:g}"
+    if len(set(c.striped_votes())) == 1:
+        return "strain " + ", ".join(f"{p.strain:g}" for p in sorted(c.runs, key=lambda p: p.seed))
+    return "seeds disagree: " + ", ".join(
+        f"seed {p.seed} {'striped' if p.stripes.get('striped') else 'not'} at strain {p.strain:g}"
+        for p in sorted(c.runs, key=lambda p: p.seed))
+
+
 def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
     sh = _shear(comb)
     out = []
@@ -692,7 +703,7 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
             un = [c for c in pos if c.phi == phi and not c.striped and st and c.torque > min(st)]
             if un:
                 above.append(f"phi {phi:g}: striped at T~_A {', '.join(f'{t:g}' for t in sorted(st))}, not at "
-                             f"{', '.join(f'{c.torque:g} (strain {max(p.strain for p in c.runs):g})' for c in un)}")
+                             f"{', '.join(f'{c.torque:g} ({_seed_verdicts(c)})' for c in un)}")
         v = REFUTED if bad else (UNDECIDED if above else CONFIRMED)
         why = (f"{len(striped_pos)} of {len(pos)} positive-torque points striped; "
                f"{len(nonpos) - len(bad)} of {len(nonpos)} points with T~_A <= 0 not striped "

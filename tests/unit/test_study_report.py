@@ -182,3 +182,15 @@ def test_the_plan_costs_a_point_from_the_measured_points_nearest_it():
     assert how == "model x measured ratio"
     assert r == pytest.approx(2.0 * estimate(at(0.7, 20.0))["seconds_per_strain"])  # phi 0.6 is nearest
     assert run.measured_rate(at(0.5, 20.0), []) == (None, "")
+
+
+def test_a_point_whose_seeds_disagree_names_each_seed_and_its_strain(report, tmp_path):
+    """The threshold verdict cites an unstriped point; where its seeds ran to different strains
+    and disagree, the evidence says which seed was striped at which strain."""
+    a = _point(report, tmp_path, 1, 10.0, 0.1, striped=True)
+    b = _point(report, tmp_path, 2, 10.0, 0.1, striped=False)
+    a = report.Point(a.stage, a.name, a.path, a.summary, a.torque, a.phi, a.seed, a.n, 200.0, a.flow, a.rate)
+    (c,) = report.combine([a, b])
+    assert report._seed_verdicts(c) == "seeds disagree: seed 1 striped at strain 200, seed 2 not at strain 100"
+    (same,) = report.combine([_point(report, tmp_path, 3, 10.0, 0.1, striped=False)])
+    assert report._seed_verdicts(same) == "strain 100"
