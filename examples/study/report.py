@@ -817,7 +817,9 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
         at = {c.torque: c for c in sh if c.phi == phi}
         pos_t = sorted(t for t in at if t > 0)
         if len(at) >= 2 and pos_t:
-            lo, hi = min(at, key=abs), max(pos_t)
+            # the passive end: T~_A = 0 where it was run, else the weakest positive torque (a negative
+            # torque has its own effect, the next claim's)
+            lo, hi = min((t for t in at if t >= 0), key=abs), max(pos_t)
             nz = min(pos_t)  # eta_rot is undefined at T~_A = 0: its comparison starts at the weakest torque
             rows.append((phi, lo, hi, at[lo].z()[:2], at[hi].z()[:2], at[lo].rheo("eta")[:2], at[hi].rheo("eta")[:2],
                          nz, at[nz].rheo("eta_rot")[:2], at[hi].rheo("eta_rot")[:2]))
