@@ -39,7 +39,6 @@ from pathlib import Path
 import attrs
 import numpy as np
 
-from activesusp._kernels.contact import pair_stiffness
 from activesusp.interactions.base import Interaction
 from activesusp.scene import Scene
 from pec import WARM, sample  # the same warm-up and sampling as pec.py
@@ -47,6 +46,13 @@ from pec import WARM, sample  # the same warm-up and sampling as pec.py
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 STICK = 0.99
+
+
+def _slip(ctx, q, b, u_aff, delta):
+    """The tangential slip speeds u_t = b . x + u_aff of the pairs ``q`` for velocities ``delta``."""
+    d = delta.reshape(-1, 3)
+    x = np.concatenate([d[ctx.pi[q]], d[ctx.pj[q]]], axis=1)
+    return np.einsum("ij,ij->i", b, x) + u_aff
 
 
 class ImplicitTangential(Interaction):
@@ -83,14 +89,11 @@ class ImplicitTangential(Interaction):
             q, c, b, u_aff = self._terms(ctx)
             if q.size == 0:
                 break
-            d = delta.reshape(-1, 3)
-            x = np.concatenate([d[ctx.pi[q]], d[ctx.pj[q]]], axis=1)
-            ut = np.einsum("ij,ij->i", b, x) + u_aff
+            ut = _slip(ctx, q, b, u_aff, delta)
             xi = self.contact.stretch(ctx)[q]
             kn, kt, mu = self.contact.kn, self.contact.kt, float(self.contact.spec.mu)
             h = ctx.dist[q] - ctx.radius[ctx.pi[q]] - ctx.radius[ctx.pj[q]]
-            dtv = float(getattr(self.sim.ctx, "dt", 0.0) or 0.0)
-            xi_new = xi + dtv * ut[:, None] * b[:, 3:5]
+            xi_new = xi + self._dt() * ut[:, None] * b[:, 3:5]
             over = kt * np.hypot(xi_new[:, 0], xi_new[:, 1]) > mu * kn * (-h)
             if not over.any():
                 break
@@ -102,10 +105,14 @@ class ImplicitTangential(Interaction):
             self.last_sliding = set((ctx.pi[sl].astype(np.int64) * ctx.n + ctx.pj[sl]).tolist())
         return delta
 
+    def _dt(self):
+        """The previous step's dt (0 before the first step)."""
+        return float(getattr(self.sim.ctx, "dt", 0.0) or 0.0) if self.sim.ctx is not None else 0.0
+
     def _terms(self, ctx):
         """(pairs q, c, b (m, 6), u_aff (m,)) of the sticking contacts of ctx."""
         sim = self.sim
-        dt = float(getattr(sim.ctx, "dt", 0.0) or 0.0) if sim.ctx is not None else 0.0
+        dt = self._dt()
         c_spec = self.contact.spec
         kn, kt, mu = self.contact.kn, self.contact.kt, float(c_spec.mu)
         a = ctx.radius
@@ -118,9 +125,9 @@ class ImplicitTangential(Interaction):
         q = np.nonzero(stuck)[0]
         if dt <= 0.0 or q.size == 0:
             return q[:0], np.zeros(0), np.zeros((0, 6)), np.zeros(0)
-        scaled = bool(self.contact.scaled)
-        ktp = np.array([pair_stiffness(kn, kt, float(ai[k]), float(aj[k]), scaled)[1] for k in q])
-        c = ktp * dt
+        # the pairs' k_t (pair_stiffness: k_t abar with the study's mean-radius scaling)
+        abar = 0.5 * (ai[q] + aj[q]) if self.contact.scaled else np.ones(q.size)
+        c = kt * abar * dt
         n = ctx.rij[q] / ctx.dist[q, None]
         t = np.stack([-n[:, 1], n[:, 0]], axis=1)
         b = np.stack([-t[:, 0], -t[:, 1], -ai[q], t[:, 0], t[:, 1], -aj[q]], axis=1)
@@ -131,10 +138,7 @@ class ImplicitTangential(Interaction):
         if self.limited:
             # no re-solve: the implicit increment c |u| may not exceed the contact's Coulomb margin
             # for the slip the last step's velocities give it here (c <= margin / |u_est|)
-            d = sim.delta.reshape(-1, 3)
-            x = np.concatenate([d[ctx.pi[q]], d[ctx.pj[q]]], axis=1)
-            u_est = np.abs(np.einsum("ij,ij->i", b, x) + u_aff)
-            abar = 0.5 * (ai[q] + aj[q]) if scaled else np.ones(q.size)
+            u_est = np.abs(_slip(ctx, q, b, u_aff, sim.delta))
             margin = abar * (mu * kn * (-h[q]) - kt * np.hypot(xi[q, 0], xi[q, 1]))
             with np.errstate(divide="ignore"):
                 c = np.minimum(c, np.where(u_est > 0.0, margin / u_est, np.inf))
@@ -159,9 +163,7 @@ class ImplicitTangential(Interaction):
         q, c, b, u_aff = self._terms(ctx)
         if q.size == 0:
             return out
-        d = delta.reshape(-1, 3)
-        x = np.concatenate([d[ctx.pi[q]], d[ctx.pj[q]]], axis=1)
-        ut = np.einsum("ij,ij->i", b, x) + u_aff
+        ut = _slip(ctx, q, b, u_aff, delta)
         t = b[:, 3:5]  # the tangent t = (-n_y, n_x)
         out[q] = (c * ut)[:, None] * t  # on i from j: k_t dt u_t t, as k_t xi
         return out
