@@ -11,7 +11,8 @@ T~_A at phi 0.4 and 0.5, the points of the linear fit), ``width_more`` (phi 0.3)
 the study finds no stripes), ``signs_more`` (T~_A = -20, -60 at phi 0.4 and 0.3: the rheology for
 both signs of the torque at every phi of the fit), ``phase_06`` and ``phase_07`` (the phase boundary at phi 0.6, 0.7,
 T~_A 20-110), ``long`` (phi 0.4 at T~_A 40-80 to strain 200: their onset is late), ``long_03`` (phi 0.3 to
-strain 300: at strain 100 the band signal still grows),
+strain 300: at strain 100 the band signal still grows), ``long_seed2`` (phi 0.4, T~_A 80, seed 2 to strain 200: the
+seeds disagree there), ``signs_06`` (T~_A = -60, -20 at phi 0.6),
 ``reverse`` (phi 0.5 at -gammadot with the same *relative* torque: the mirror image of the
 +gammadot points, a check of the mirror symmetry; lambda_odd and lambda_even need Psi_1 at the
 same T_A at both rates, i.e. the points at -T~_A, which the mirror supplies from ``signs``), ``relax`` (the thick stripes of
@@ -79,6 +80,12 @@ STAGES = {
     "long": (["interactions.active_torque.torque=40,60,80", "system.phi=0.4"], ["run.strain=200"]),
     "long_03": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.3"], ["run.strain=300"]),
     "phase_07": (["interactions.active_torque.torque=20,60,110", "system.phi=0.7"], []),
+    # the seeds disagree at phi 0.4, T~_A 80 (seed 1 striped at strain 200, seed 2 not at 100):
+    # seed 2 to strain 200
+    "long_seed2": (["interactions.active_torque.torque=80", "system.phi=0.4"], ["run.strain=200", "system.seed=2"]),
+    # the rheology for both signs of the torque at phi 0.6 too (the protocol stage's T~_A -60 starts
+    # from a striped state and runs 30 units: not a steady state from a random start)
+    "signs_06": (["interactions.active_torque.torque=-60,-20", "system.phi=0.6"], []),
     # the mirror check: the relative torque at -gammadot is the mirror image of the same point at +gammadot
     "reverse": (["interactions.active_torque.torque=20,60", "system.phi=0.5"], ["flow.rate=-1"]),
     # protocols from a finished point's final state (system.initial = its run directory)
