@@ -21,7 +21,7 @@ strain 2 with the default step, then STRAIN units on the generic step with run.s
 off and the implicit springs on or off; eta and Z sampled every 0.1 strain (as pec.py). Prints
 one JSON line (implicit_tangential.jsonl; --table prints implicit_tangential.md's table).
 
-    python benchmarks/work_precision/implicit_tangential.py TORQUE PHI MODE on|off SEED STRAIN
+    python benchmarks/work_precision/implicit_tangential.py TORQUE PHI MODE on|off SEED STRAIN [MAX_DISPLACEMENT [ALPHA]]
     python benchmarks/work_precision/implicit_tangential.py --table
 
 MODE: explicit (the default step), implicit (the dashpot on the contacts sticking at the start of
@@ -29,7 +29,11 @@ the solve), implicit_coulomb (the Coulomb bound inside the solve: a contact whos
 would exceed it is taken off the implicit set and the system solved again, ImplicitTangential.solve),
 implicit_coulomb_warm (the same, each solve's active set started from the last solve's sliding
 pairs), implicit_limited (no re-solve: each contact's dashpot limited to its Coulomb margin over the slip
-the last step's velocities give it, c <= (mu k_n |h| - k_t |xi|) abar / |u_est|).
+the last step's velocities give it, c <= (mu k_n |h| - k_t |xi|) abar / |u_est|),
+implicit_consistent (a two-way active set, ImplicitTangential.consistent_solve: started from the
+last solve's sliding set; a sliding contact gets the Coulomb bound's force, mu k_n |h| along its
+sliding direction, and slides on while its slip goes the way that force resists; a sticking
+contact slides when its implicit force would exceed the bound).
 """
 
 import json
@@ -63,20 +67,128 @@ class ImplicitTangential(Interaction):
     pair_resistance = True
     pairwise = True
 
-    def __init__(self, contact, active_set=False, limited=False, warm=False):
+    def __init__(self, contact, active_set=False, limited=False, warm=False, consistent=False):
         super().__init__()
         self.contact = contact
         self.active_set = active_set
         self.limited = limited
         self.warm = warm  # start each solve's active set from the last solve's sliding pairs
-        self.last_sliding = set()
+        # the set decided by the trial stretch of every contact, both ways (consistent_solve)
+        self.consistent = consistent
+        self.last_sliding = None if consistent else set()
         self.sliding = None  # (ctx, pair indices) taken off the implicit set in this solve's iteration
         self.iterations = []
+        self.changes = []  # consistent mode: contacts changing set at each check
+        self.alpha = 1.0  # the dashpot k_t alpha dt: 1 backward Euler (first order), >= 1/2 stable
+        self.max_resolves = 5  # consistent mode: re-solves per solve at most
+        self.pcg = False  # consistent mode: re-solve by CG with the solve's factor (solver.reuse)
+        # CG iterations per re-solve (-1: fell back) and the contacts whose set differs from the
+        # factored solve's
+        self.pcg_iters, self.resolve_sizes = [], []
+
+    def consistent_solve(self, solve_velocities, ctx, x0=None, reuse=False):
+        """The Coulomb bound as a two-way active set, warm-started: the first guess is the last
+        solve's sliding set (new contacts stick); after each solve every contact's trial stretch
+        xi + dt u_t t (u_t the slip of this solve's velocities) decides it, sticking where
+        k_t |trial| <= mu k_n |h| (backward Euler's return mapping), sliding beyond; the system is
+        solved again while the set changes (at most 6 solves)."""
+        keys = ctx.pi.astype(np.int64) * ctx.n + ctx.pj
+        a = ctx.radius
+        h = ctx.dist - a[ctx.pi] - a[ctx.pj]
+        touching = h < 0.0
+        if self.last_sliding is None:  # the first solve: sliding where the stretch is at the bound
+            xi = self.contact.stretch(ctx)
+            kn, kt, mu = self.contact.kn, self.contact.kt, float(self.contact.spec.mu)
+            slide = touching & (kt * np.hypot(xi[:, 0], xi[:, 1]) >= STICK * mu * kn * (-h))
+        else:
+            slide = touching & np.isin(keys, self.last_sliding)
+        self.sliding = (ctx, np.nonzero(slide)[0])
+        xi0 = self.contact.stretch(ctx)
+        self.slide_sign = np.sign(np.einsum("ij,ij->i", xi0[self.sliding[1]], self._tangent(ctx, self.sliding[1])))
+        delta = solve_velocities(ctx, x0, False if self.pcg else reuse)  # factored: the re-solves' preconditioner
+        factored = self.sliding[1]
+        it = 0
+        lag = None
+        q = np.nonzero(touching)[0]
+        if q.size and self._dt() > 0.0:
+            for it in range(self.max_resolves + 1):
+                ut = self._all_slip(ctx, q, delta)
+                xi = self.contact.stretch(ctx)[q]
+                kn, kt, mu = self.contact.kn, self.contact.kt, float(self.contact.spec.mu)
+                n = ctx.rij[q] / ctx.dist[q, None]
+                t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+                trial = xi + self._dt() * ut[:, None] * t
+                over = kt * np.hypot(trial[:, 0], trial[:, 1]) > mu * kn * (-h[q])
+                # a sliding contact (the bound's force) slides on while its slip goes the way the
+                # force resists; it sticks when the slip reverses (complementarity, not the trial)
+                was = np.isin(q, self.sliding[1])
+                if was.any():
+                    sgn = np.zeros(q.size)
+                    sgn[np.searchsorted(q, self.sliding[1])] = self.slide_sign
+                    over[was] = sgn[was] * ut[was] > 0.0
+                new = q[over]
+                self.changes.append(np.setxor1d(new, self.sliding[1]).size)
+                if np.array_equal(new, self.sliding[1]) or it == self.max_resolves:
+                    if it == self.max_resolves:  # lagged: this check's set is the next solve's guess
+                        lag = new
+                    break
+                self.sliding = (ctx, new)
+                self.resolve_sizes.append(np.setxor1d(new, factored).size)  # against the factored set
+                sign_new = np.sign(np.einsum("ij,ij->i", trial, t))
+                if was.any():
+                    sign_new[was] = sgn[was]
+                self.slide_sign = sign_new[over]
+                delta = solve_velocities(ctx, delta, reuse or self.pcg)
+                if self.pcg:  # the re-solve by CG preconditioned with this solve's factor
+                    info = self.sim.solver.info
+                    self.pcg_iters.append(info.iterations if not info.refactorized else -1)
+        self.iterations.append(it)
+        self.last_sliding = keys[self.sliding[1] if lag is None else lag]
+        return delta
+
+    @staticmethod
+    def _tangent(ctx, q):
+        n = ctx.rij[q] / ctx.dist[q, None]
+        return np.stack([-n[:, 1], n[:, 0]], axis=1)
+
+    def _coulomb_terms(self, ctx):
+        """(pairs q, generalized-force rows b (m, 6), f (m,)): the force that brings each sliding
+        contact's tangential spring force k_t s (s = xi . t) to the Coulomb bound in the trial's
+        direction, -mu k_n |h| sign(s_trial) (consistent mode only); the pair's generalized
+        tangential force is -f b."""
+        if not self.consistent or self.sliding is None or self.sliding[0] is not ctx or not self.sliding[1].size:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 6)), np.zeros(0)
+        q = self.sliding[1]
+        a = ctx.radius
+        ai, aj = a[ctx.pi[q]], a[ctx.pj[q]]
+        t = self._tangent(ctx, q)
+        b = np.stack([-t[:, 0], -t[:, 1], -ai, t[:, 0], t[:, 1], -aj], axis=1)
+        kn, kt, mu = self.contact.kn, self.contact.kt, float(self.contact.spec.mu)
+        abar = 0.5 * (ai + aj) if self.contact.scaled else np.ones(q.size)
+        h = ctx.dist[q] - ai - aj
+        s_now = np.einsum("ij,ij->i", self.contact.stretch(ctx)[q], t)
+        sign = np.where(self.slide_sign == 0.0, np.sign(s_now), self.slide_sign)
+        f = abar * (mu * kn * (-h) * sign - kt * s_now)
+        return q, b, f
+
+    def _all_slip(self, ctx, q, delta):
+        """The tangential slip speeds of the pairs ``q`` for velocities ``delta``."""
+        a = ctx.radius
+        ai, aj = a[ctx.pi[q]], a[ctx.pj[q]]
+        n = ctx.rij[q] / ctx.dist[q, None]
+        t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+        b = np.stack([-t[:, 0], -t[:, 1], -ai, t[:, 0], t[:, 1], -aj], axis=1)
+        L = ctx.L
+        omega_inf = 0.5 * (L[1, 0] - L[0, 1])
+        u_aff = np.einsum("ij,ij->i", t, ctx.rij[q] @ L.T) - (ai + aj) * omega_inf
+        return _slip(ctx, q, b, u_aff, delta)
 
     def solve(self, solve_velocities, ctx, x0=None, reuse=False):
         """The solve with the Coulomb bound inside it (``active_set``): a contact whose implicit
         force k_t |xi + dt u_t| would exceed mu k_n |h| slides in this step, so it is taken off
         the implicit set and the system solved again, until no contact leaves (at most 4)."""
+        if self.consistent:
+            return self.consistent_solve(solve_velocities, ctx, x0, reuse)
         start = np.zeros(0, dtype=np.int64)
         if self.warm and self.last_sliding:
             keys = ctx.pi.astype(np.int64) * ctx.n + ctx.pj
@@ -120,6 +232,8 @@ class ImplicitTangential(Interaction):
         h = ctx.dist - ai - aj
         xi = self.contact.stretch(ctx)
         stuck = (h < 0.0) & (kt * np.hypot(xi[:, 0], xi[:, 1]) < STICK * mu * kn * (-h))
+        if self.consistent:
+            stuck = h < 0.0  # the set is the solve's (consistent_solve)
         if self.sliding is not None and self.sliding[0] is ctx and self.sliding[1].size:
             stuck[self.sliding[1]] = False
         q = np.nonzero(stuck)[0]
@@ -127,7 +241,7 @@ class ImplicitTangential(Interaction):
             return q[:0], np.zeros(0), np.zeros((0, 6)), np.zeros(0)
         # the pairs' k_t (pair_stiffness: k_t abar with the study's mean-radius scaling)
         abar = 0.5 * (ai[q] + aj[q]) if self.contact.scaled else np.ones(q.size)
-        c = kt * abar * dt
+        c = kt * abar * dt * self.alpha
         n = ctx.rij[q] / ctx.dist[q, None]
         t = np.stack([-n[:, 1], n[:, 0]], axis=1)
         b = np.stack([-t[:, 0], -t[:, 1], -ai[q], t[:, 0], t[:, 1], -aj[q]], axis=1)
@@ -147,6 +261,14 @@ class ImplicitTangential(Interaction):
     def resistance(self, ctx, diag, blocks, F, T):
         if blocks is None:
             return
+        qs, bs, fs = self._coulomb_terms(ctx)
+        if qs.size:
+            g = -fs[:, None] * bs
+            i, j = ctx.pi[qs], ctx.pj[qs]
+            np.add.at(F, i, g[:, 0:2])
+            np.add.at(T, i, g[:, 2])
+            np.add.at(F, j, g[:, 3:5])
+            np.add.at(T, j, g[:, 5])
         q, c, b, u_aff = self._terms(ctx)
         if q.size == 0:
             return
@@ -160,6 +282,8 @@ class ImplicitTangential(Interaction):
 
     def pair_forces(self, ctx, delta):
         out = np.zeros((ctx.pi.shape[0], 2))
+        qs, bs, fs = self._coulomb_terms(ctx)
+        out[qs] = fs[:, None] * bs[:, 3:5]
         q, c, b, u_aff = self._terms(ctx)
         if q.size == 0:
             return out
@@ -174,25 +298,29 @@ def table():
     rows = [json.loads(l) for l in open(HERE / "implicit_tangential.jsonl")]
     ref = [json.loads(l) for l in open(HERE / "pec.jsonl")]
     ref = [r for r in ref if r["phi"] == 0.7 and r["mode"] == "pc"]
+    ref += [r for r in rows if r["mode"] == "explicit" and r["slip"] == "on" and r["md"] == 0.01]  # seeds 3, 4
+    rows = [r for r in rows if not any(r is x for x in ref)]
     for r in ref: r["mode"], r["slip"] = "explicit (pc default)", "on"
     groups = {}
     for r in ref + rows:
-        groups.setdefault((r["mode"], r["slip"]), []).append(r)
+        groups.setdefault((r["mode"], r["slip"], r["md"], 1.0 if r.get("alpha") is None else r["alpha"]), []).append(r)
     def comb(rs, k):
-        v = np.array([r[k] for r in rs]); e = np.array([r[k + "_err"] for r in rs])
+        v = np.array([r[k] for r in rs]); e = np.array([r[k + "_err"] or np.nan for r in rs])
         inrun = float(np.sqrt(np.mean(e**2)) / np.sqrt(v.size))
         return v.mean(), inrun if v.size == 1 else max(v.std(ddof=1) / np.sqrt(v.size), inrun)
-    R = {k: comb(groups[("explicit (pc default)", "on")], k) for k in ("eta", "Z")}
-    print("| tangential springs | slip bound | seeds | steps/strain | solves per step | eta | Z | against the default: eta, Z (sigma) | per seed Z |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for (mode, slip), rs in groups.items():
+    R = {k: comb(groups[("explicit (pc default)", "on", 0.01, 1.0)], k) for k in ("eta", "Z")}
+    print("| tangential springs | slip bound | max_displacement | alpha | seeds | steps/strain | solves per step | eta | Z "
+          "| against the default: eta, Z (sigma) | per seed Z |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for (mode, slip, md, alpha), rs in groups.items():
         st = np.mean([r["steps_per_strain"] for r in rs])
         sol = 2 * (1 + np.mean([r.get("extra_solves_per_step", 0.0) for r in rs]))
         e, z = comb(rs, "eta"), comb(rs, "Z")
         d = "" if mode.startswith("explicit (pc") else ", ".join(
             "%+.1f%% (%+.1f)" % (100 * (g[0]-R[k][0])/R[k][0], (g[0]-R[k][0])/np.hypot(g[1], R[k][1])) for k, g in (("eta", e), ("Z", z)))
         zs = " / ".join("%.3f" % r["Z"] for r in rs)
-        print(f"| {mode} | {slip} | {','.join(str(r['seed']) for r in rs)} | {st:.0f} | {sol:.1f} | {e[0]:.2f} +- {e[1]:.2f} | {z[0]:.3f} +- {z[1]:.3f} | {d} | {zs} |")
+        al = "-" if mode.startswith("explicit") else f"{alpha:g}"
+        print(f"| {mode} | {slip} | {md:g} | {al} | {','.join(str(r['seed']) for r in rs)} | {st:.0f} | {sol:.1f} | {e[0]:.2f} +- {e[1]:.2f} | {z[0]:.3f} +- {z[1]:.3f} | {d} | {zs} |")
 
 
 def main(argv):
@@ -200,7 +328,8 @@ def main(argv):
         return table()
     torque, phi, mode, slip, seed, strain = (float(argv[0]), float(argv[1]), argv[2], argv[3], int(argv[4]),
                                              float(argv[5]))
-    modes = ("explicit", "implicit", "implicit_coulomb", "implicit_coulomb_warm", "implicit_limited")
+    modes = ("explicit", "implicit", "implicit_coulomb", "implicit_coulomb_warm", "implicit_limited",
+             "implicit_consistent", "implicit_lagged", "implicit_lagged1")
     if mode not in modes or slip not in ("on", "off"):
         raise SystemExit(f"give one of {', '.join(modes)} and on|off")
     sc = Scene.load(ROOT / "examples" / "study" / "stripes.toml").with_overrides(
@@ -209,18 +338,24 @@ def main(argv):
     sim.run(strain=WARM)
     sim.fast_path = None
     sim.integrator = attrs.evolve(sim.integrator, slip_bound=slip == "on")
+    if len(argv) > 6:  # MAX_DISPLACEMENT (default the scene's, 0.01)
+        sim.integrator = attrs.evolve(sim.integrator, max_displacement=float(argv[6]))
     contact = next(i for i in sim.interactions if i.name == "frictional_contact")
     probe = None
     if mode.startswith("implicit"):
         probe = ImplicitTangential(contact, active_set=mode.startswith("implicit_coulomb"),
-                                   limited=mode == "implicit_limited", warm=mode == "implicit_coulomb_warm")
+                                   limited=mode == "implicit_limited", warm=mode == "implicit_coulomb_warm",
+                                   consistent=mode in ("implicit_consistent", "implicit_lagged", "implicit_lagged1"))
+        probe.max_resolves = {"implicit_lagged": 0, "implicit_lagged1": 1}.get(mode, 5)
         probe.attach(sim)
         sim.interactions.append(probe)
         plain = sim.solve_velocities
         sim.solve_velocities = lambda ctx, x0=None, reuse=False: probe.solve(plain, ctx, x0, reuse)
+    if probe is not None and len(argv) > 7:  # ALPHA: the dashpot k_t alpha dt (default 1)
+        probe.alpha = float(argv[7])
     got = sample(sim, contact, strain)
     print(json.dumps(dict(torque=torque, phi=phi, n=500, mode=mode, slip=slip, md=float(sim.integrator.max_displacement),
-                          seed=seed, **got,
+                          seed=seed, alpha=probe.alpha if probe is not None else None, **got,
                           extra_solves_per_step=(float(np.sum(probe.iterations)) / max(1, len(probe.iterations)))
                           if probe is not None else 0.0)), flush=True)
 
