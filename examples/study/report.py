@@ -687,6 +687,17 @@ def _seed_verdicts(c) -> str:
         for p in sorted(c.runs, key=lambda p: p.seed))
 
 
+def _onsets(cs) -> str:
+    """The strain by which each striped (phi, T~_A) of ``cs`` formed its bands (the earliest
+    onset among its runs), e.g. "65 (T~_A 20), 118 (T~_A 40)"; "" when none was recorded."""
+    got = []
+    for c in sorted(cs, key=lambda c: c.torque):
+        on = [p.stripes.get("onset") for p in c.runs if p.stripes.get("onset_reached") and p.stripes.get("onset")]
+        if on:
+            got.append(f"{min(on):.0f} (T~_A {c.torque:g})")
+    return ", ".join(got)
+
+
 def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
     sh = _shear(comb)
     out = []
@@ -702,16 +713,18 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
             st = [c.torque for c in striped_pos if c.phi == phi]
             un = [c for c in pos if c.phi == phi and not c.striped and st and c.torque > min(st)]
             if un:
+                ons = _onsets([c for c in striped_pos if c.phi == phi])
                 above.append(f"phi {phi:g}: striped at T~_A {', '.join(f'{t:g}' for t in sorted(st))}, not at "
-                             f"{', '.join(f'{c.torque:g} ({_seed_verdicts(c)})' for c in un)}")
+                             f"{', '.join(f'{c.torque:g} ({_seed_verdicts(c)})' for c in un)}"
+                             + (f"; the bands formed by strain {ons}" if ons else ""))
         v = REFUTED if bad else (UNDECIDED if above else CONFIRMED)
         why = (f"{len(striped_pos)} of {len(pos)} positive-torque points striped; "
                f"{len(nonpos) - len(bad)} of {len(nonpos)} points with T~_A <= 0 not striped "
                f"({', '.join(f'phi {c.phi:g} T~_A {c.torque:g}' for c in nonpos)})")
         if above:
             why += ("; but not a threshold in the torque at low phi: " + "; ".join(above)
-                    + " (whether their bands only form later is what stages long and long_03 test, to strain "
-                      "200-300)")
+                    + " (the stronger the torque, the later the bands form, so whether the unstriped points "
+                      "form bands after the end of their runs is open: longer runs or more seeds decide)")
     else:
         v, why = UNDECIDED, (f"{len(striped_pos)} striped positive-torque points; no T~_A <= 0 point run yet"
                              if not nonpos else "no striped point yet")

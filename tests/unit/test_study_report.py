@@ -194,3 +194,18 @@ def test_a_point_whose_seeds_disagree_names_each_seed_and_its_strain(report, tmp
     assert report._seed_verdicts(c) == "seeds disagree: seed 1 striped at strain 200, seed 2 not at strain 100"
     (same,) = report.combine([_point(report, tmp_path, 3, 10.0, 0.1, striped=False)])
     assert report._seed_verdicts(same) == "strain 100"
+
+
+def test_the_threshold_verdict_gives_the_earliest_onset_of_each_striped_torque(report, tmp_path):
+    """Where a stronger torque is unstriped, the verdict quotes when the weaker torques' bands
+    formed: per (phi, T~_A) the earliest recorded onset over its seeds, in torque order; a run
+    whose bands never formed (onset not reached) gives none."""
+    pts = []
+    for seed, torque, onset, reached in ((1, 40.0, 118.2, True), (2, 40.0, 90.6, True), (3, 20.0, 65.0, True),
+                                         (4, 60.0, 300.0, False)):
+        p = _point(report, tmp_path, seed, 10.0, 0.1, torque=torque)
+        p.summary["stripes"].update(onset=onset, onset_reached=reached)
+        pts.append(p)
+    combs = report.combine(pts)
+    assert report._onsets(combs) == "65 (T~_A 20), 91 (T~_A 40)"
+    assert report._onsets([]) == ""
