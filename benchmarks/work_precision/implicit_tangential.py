@@ -104,7 +104,7 @@ class ImplicitTangential(Interaction):
             slide = touching & np.isin(keys, self.last_sliding)
         self.sliding = (ctx, np.nonzero(slide)[0])
         xi0 = self.contact.stretch(ctx)
-        self.slide_sign = np.sign(np.einsum("ij,ij->i", xi0[self.sliding[1]], self._tangent(ctx, self.sliding[1])))
+        self.slide_sign = np.sign(np.einsum("ij,ij->i", xi0[self.sliding[1]], self._rows(ctx, self.sliding[1])[0]))
         delta = solve_velocities(ctx, x0, False if self.pcg else reuse)  # factored: the re-solves' preconditioner
         factored = self.sliding[1]
         it = 0
@@ -112,11 +112,10 @@ class ImplicitTangential(Interaction):
         q = np.nonzero(touching)[0]
         if q.size and self._dt() > 0.0:
             for it in range(self.max_resolves + 1):
-                ut = self._all_slip(ctx, q, delta)
+                t, b, u_aff = self._rows(ctx, q)
+                ut = _slip(ctx, q, b, u_aff, delta)
                 xi = self.contact.stretch(ctx)[q]
                 kn, kt, mu = self.contact.kn, self.contact.kt, float(self.contact.spec.mu)
-                n = ctx.rij[q] / ctx.dist[q, None]
-                t = np.stack([-n[:, 1], n[:, 0]], axis=1)
                 trial = xi + self._dt() * ut[:, None] * t
                 over = kt * np.hypot(trial[:, 0], trial[:, 1]) > mu * kn * (-h[q])
                 # a sliding contact (the bound's force) slides on while its slip goes the way the
@@ -147,9 +146,19 @@ class ImplicitTangential(Interaction):
         return delta
 
     @staticmethod
-    def _tangent(ctx, q):
+    def _rows(ctx, q):
+        """(t (m, 2), b (m, 6), u_aff (m,)) of the pairs ``q``: the tangent t = (-n_y, n_x), the
+        slip's row over (Delta_i, Omega_i, Delta_j, Omega_j) and its imposed-flow part, so that
+        the tangential slip speed is u_t = b . x + u_aff."""
+        a = ctx.radius
+        ai, aj = a[ctx.pi[q]], a[ctx.pj[q]]
         n = ctx.rij[q] / ctx.dist[q, None]
-        return np.stack([-n[:, 1], n[:, 0]], axis=1)
+        t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+        b = np.stack([-t[:, 0], -t[:, 1], -ai, t[:, 0], t[:, 1], -aj], axis=1)
+        L = ctx.L
+        omega_inf = 0.5 * (L[1, 0] - L[0, 1])
+        u_aff = np.einsum("ij,ij->i", t, ctx.rij[q] @ L.T) - (ai + aj) * omega_inf
+        return t, b, u_aff
 
     def _coulomb_terms(self, ctx):
         """(pairs q, generalized-force rows b (m, 6), f (m,)): the force that brings each sliding
@@ -161,8 +170,7 @@ class ImplicitTangential(Interaction):
         q = self.sliding[1]
         a = ctx.radius
         ai, aj = a[ctx.pi[q]], a[ctx.pj[q]]
-        t = self._tangent(ctx, q)
-        b = np.stack([-t[:, 0], -t[:, 1], -ai, t[:, 0], t[:, 1], -aj], axis=1)
+        t, b, _ = self._rows(ctx, q)
         kn, kt, mu = self.contact.kn, self.contact.kt, float(self.contact.spec.mu)
         abar = 0.5 * (ai + aj) if self.contact.scaled else np.ones(q.size)
         h = ctx.dist[q] - ai - aj
@@ -170,18 +178,6 @@ class ImplicitTangential(Interaction):
         sign = np.where(self.slide_sign == 0.0, np.sign(s_now), self.slide_sign)
         f = abar * (mu * kn * (-h) * sign - kt * s_now)
         return q, b, f
-
-    def _all_slip(self, ctx, q, delta):
-        """The tangential slip speeds of the pairs ``q`` for velocities ``delta``."""
-        a = ctx.radius
-        ai, aj = a[ctx.pi[q]], a[ctx.pj[q]]
-        n = ctx.rij[q] / ctx.dist[q, None]
-        t = np.stack([-n[:, 1], n[:, 0]], axis=1)
-        b = np.stack([-t[:, 0], -t[:, 1], -ai, t[:, 0], t[:, 1], -aj], axis=1)
-        L = ctx.L
-        omega_inf = 0.5 * (L[1, 0] - L[0, 1])
-        u_aff = np.einsum("ij,ij->i", t, ctx.rij[q] @ L.T) - (ai + aj) * omega_inf
-        return _slip(ctx, q, b, u_aff, delta)
 
     def solve(self, solve_velocities, ctx, x0=None, reuse=False):
         """The solve with the Coulomb bound inside it (``active_set``): a contact whose implicit
@@ -242,13 +238,7 @@ class ImplicitTangential(Interaction):
         # the pairs' k_t (pair_stiffness: k_t abar with the study's mean-radius scaling)
         abar = 0.5 * (ai[q] + aj[q]) if self.contact.scaled else np.ones(q.size)
         c = kt * abar * dt * self.alpha
-        n = ctx.rij[q] / ctx.dist[q, None]
-        t = np.stack([-n[:, 1], n[:, 0]], axis=1)
-        b = np.stack([-t[:, 0], -t[:, 1], -ai[q], t[:, 0], t[:, 1], -aj[q]], axis=1)
-        L = ctx.L
-        omega_inf = 0.5 * (L[1, 0] - L[0, 1])
-        Lr = ctx.rij[q] @ L.T
-        u_aff = np.einsum("ij,ij->i", t, Lr) - (ai[q] + aj[q]) * omega_inf
+        _, b, u_aff = self._rows(ctx, q)
         if self.limited:
             # no re-solve: the implicit increment c |u| may not exceed the contact's Coulomb margin
             # for the slip the last step's velocities give it here (c <= margin / |u_est|)
