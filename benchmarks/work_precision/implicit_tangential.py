@@ -96,15 +96,15 @@ class ImplicitTangential(Interaction):
         a = ctx.radius
         h = ctx.dist - a[ctx.pi] - a[ctx.pj]
         touching = h < 0.0
+        xi_all = self.contact.stretch(ctx)  # the stretches and stiffnesses of this ctx (fixed in the loop)
+        kn, kt, mu = self.contact.kn, self.contact.kt, float(self.contact.spec.mu)
         if self.last_sliding is None:  # the first solve: sliding where the stretch is at the bound
-            xi = self.contact.stretch(ctx)
-            kn, kt, mu = self.contact.kn, self.contact.kt, float(self.contact.spec.mu)
+            xi = xi_all
             slide = touching & (kt * np.hypot(xi[:, 0], xi[:, 1]) >= STICK * mu * kn * (-h))
         else:
             slide = touching & np.isin(keys, self.last_sliding)
         self.sliding = (ctx, np.nonzero(slide)[0])
-        xi0 = self.contact.stretch(ctx)
-        self.slide_sign = np.sign(np.einsum("ij,ij->i", xi0[self.sliding[1]], self._rows(ctx, self.sliding[1])[0]))
+        self.slide_sign = np.sign(np.einsum("ij,ij->i", xi_all[self.sliding[1]], self._rows(ctx, self.sliding[1])[0]))
         delta = solve_velocities(ctx, x0, False if self.pcg else reuse)  # factored: the re-solves' preconditioner
         factored = self.sliding[1]
         it = 0
@@ -114,8 +114,7 @@ class ImplicitTangential(Interaction):
             for it in range(self.max_resolves + 1):
                 t, b, u_aff = self._rows(ctx, q)
                 ut = _slip(ctx, q, b, u_aff, delta)
-                xi = self.contact.stretch(ctx)[q]
-                kn, kt, mu = self.contact.kn, self.contact.kt, float(self.contact.spec.mu)
+                xi = xi_all[q]
                 trial = xi + self._dt() * ut[:, None] * t
                 over = kt * np.hypot(trial[:, 0], trial[:, 1]) > mu * kn * (-h[q])
                 # a sliding contact (the bound's force) slides on while its slip goes the way the
