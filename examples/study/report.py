@@ -10,8 +10,8 @@ Inputs, all under docs/reproduction/data/ (written by examples/study/run.py thro
 save_results.py, and by the protocol scripts): ``<stage>/<point>/summary.json`` (steady-state
 rheology and stripe measures with errors), ``series.csv`` (stripe measures per frame),
 ``profiles.csv``, ``rheology.csv``, ``final.npz``; ``pair/pair.csv`` (the pair experiment);
-``relax/<point>/`` (a thick stripe after the torque is weakened); ``protocol/<point>/`` (the torque
-switched off or reversed); ``reverse/<point>/`` (runs at -gammadot, for lambda_odd/even).
+``relax/<point>/`` (a thick stripe after the torque is weakened); ``strengthen/<point>/`` (a striped
+state after the torque is raised); ``protocol/<point>/`` (the torque switched off or reversed); ``reverse/<point>/`` (runs at -gammadot, for lambda_odd/even).
 
 Seeds. Points that differ only in the seed are combined: the mean over seeds, with the error
 the larger of the standard error over seeds and the in-run block errors' root mean square over
@@ -50,6 +50,9 @@ WIDTHS = {"width_conservation": "conservation (the study's: phi L = phi_in N_s L
 WIDTH_TREND_MAX = 0.1
 #: the torque of the striped state the relax stage starts from (run.py: width_seed2 T~_A = 60)
 SOURCE_TORQUE = 60.0
+#: the protocol stages that change the torque of a striped state (run.py), and the torque of that
+#: state: relax weakens phi 0.5, T~_A 60; strengthen raises phi 0.3, T~_A 60 (strain 300)
+CHANGED = {"relax": SOURCE_TORQUE, "strengthen": 60.0}
 #: the widths computed from the band count N_s = m* (an integer: the box holds whole bands)
 QUANTIZED = ("width_conservation", "width_mode")
 
@@ -65,7 +68,7 @@ def quantization_error(width: float, m: float) -> float:
 
 
 STEADY_STAGES = ("width_fit", "width_more", "width_seed2", "width_seed3", "signs", "signs_more", "phase_06", "phase_07",
-                 "long", "long_03", "long_seed2", "signs_06", "reverse", "extension")
+                 "long", "long_03", "long_seed2", "signs_06", "threshold", "threshold_06", "reverse", "extension")
 
 
 # ----------------------------------------------------------------------------------- data
@@ -569,19 +572,21 @@ def figure_pair(data, out):
 
 def figure_relax(data, out):
     """S(k*_y) and the conservation width after the torque of a striped state is suddenly
-    weakened (stage relax), against the strain since the switch."""
-    runs = [(d, _read_csv(d / "series.csv"), json.loads((d / "summary.json").read_text()))
-            for d in sorted((data / "relax").glob("*")) if (d / "series.csv").is_file()]
+    changed (stages relax: weakened; strengthen: raised; CHANGED), against the strain since
+    the switch."""
+    runs = [(stage, d, _read_csv(d / "series.csv"), json.loads((d / "summary.json").read_text()))
+            for stage in CHANGED for d in sorted((data / stage).glob("*")) if (d / "series.csv").is_file()]
     if not runs:
         return None
     fig, axs = _fig(10, 4, 2, 1)
-    for k, (d, s, summ) in enumerate(runs):
+    for k, (stage, d, s, summ) in enumerate(runs):
         t_to = (((summ.get("scene") or {}).get("interactions") or {}).get("active_torque") or {}).get("torque")
-        lab = rf"$\tilde T_A$ {SOURCE_TORQUE:g} $\to$ {t_to:g}"
+        lab = rf"$\phi$ {summ.get('phi'):g}: $\tilde T_A$ {CHANGED[stage]:g} $\to$ {t_to:g}"
         x = s["strain"] - s["strain"][0]
-        axs[0, 0].semilogy(x, np.maximum(s["s_y"], 1e-2), "o-", ms=2, lw=0.8, color=f"C{k}", label=lab)
+        axs[0, 0].semilogy(x, np.maximum(s["s_y"], 1e-2), "o-" if stage == "relax" else "s--", ms=2, lw=0.8,
+                           color=f"C{k}", label=lab)
         key = "width_conservation" if "width_conservation" in s else "width"
-        axs[0, 1].plot(x, s[key], "o-", ms=2, lw=0.8, color=f"C{k}", label=lab)
+        axs[0, 1].plot(x, s[key], "o-" if stage == "relax" else "s--", ms=2, lw=0.8, color=f"C{k}", label=lab)
     axs[0, 0].axhline(10, color="k", lw=0.6, ls="--")
     axs[0, 0].set_ylabel(r"$S(k^*_y)$")
     axs[0, 1].set_ylabel(r"conservation width $L_s/a$ (striped frames)")
@@ -698,6 +703,40 @@ def _onsets(cs) -> str:
     return ", ".join(got)
 
 
+def ended(data: Path, stage: str) -> list[dict]:
+    """The saved points of a protocol stage: phi, the torque switched to, the stripe verdict of
+    the run's window, S(k*_y) at the switch and at the end (nan without a series), the strain
+    run since the switch."""
+    out = []
+    for p in sorted((data / stage).glob("*/summary.json")):
+        sm = json.loads(p.read_text())
+        t = (((sm.get("scene") or {}).get("interactions") or {}).get("active_torque") or {}).get("torque")
+        s = _read_csv(p.parent / "series.csv")
+        ok = s is not None and len(s.get("s_y", ())) > 0
+        out.append({"phi": float(sm.get("phi", math.nan)), "torque": t,
+                    "striped": bool((sm.get("stripes") or {}).get("striped")),
+                    "s_start": float(s["s_y"][0]) if ok else math.nan, "s_end": float(s["s_y"][-1]) if ok else math.nan,
+                    "strain": float(s["strain"][-1] - s["strain"][0]) if ok else math.nan})
+    return out
+
+
+def thresholds(pos) -> list[str]:
+    """Per phi, where the positive torques run turn striped: "phi 0.6: between 20 and 60" (the
+    strongest unstriped torque below the weakest striped one, and that one), "phi 0.3: at or
+    below 10" (the weakest torque run is striped), "phi 0.7: above 110" (none striped)."""
+    out = []
+    for phi in _phis(pos):
+        at = [c for c in pos if c.phi == phi]
+        st = [c.torque for c in at if c.striped]
+        if not st:
+            out.append(f"phi {phi:g}: above {max(c.torque for c in at):g} (no run striped)")
+            continue
+        below = [c.torque for c in at if not c.striped and c.torque < min(st)]
+        out.append(f"phi {phi:g}: between {max(below):g} and {min(st):g}" if below
+                   else f"phi {phi:g}: at or below {min(st):g} (the weakest torque run)")
+    return out
+
+
 def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
     sh = _shear(comb)
     out = []
@@ -707,24 +746,44 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
     # 1. stripes for T > 0 above a threshold, none for T <= 0
     if striped_pos and nonpos:
         bad = [c for c in nonpos if c.striped]
-        # above a threshold: at each phi no unstriped point at a stronger torque than a striped one
-        above = []
+        # above a threshold: at each phi no unstriped point at a stronger torque than a striped one,
+        # unless a striped state raised to that torque (stage strengthen) keeps its bands: then the
+        # random start had not yet formed them (a slow onset), and the torque does support stripes
+        raised = ended(data, "strengthen")
+        above, held, lost = [], [], []
         for phi in _phis(pos):
             st = [c.torque for c in striped_pos if c.phi == phi]
             un = [c for c in pos if c.phi == phi and not c.striped and st and c.torque > min(st)]
+            here = {r["torque"]: r for r in raised if abs(r["phi"] - phi) < 1e-9}
+            open_ = [c for c in un if c.torque not in here]
+            held += [c for c in un if c.torque in here and here[c.torque]["striped"]]
+            lost += [c for c in un if c.torque in here and not here[c.torque]["striped"]]
             if un:
                 ons = _onsets([c for c in striped_pos if c.phi == phi])
                 above.append(f"phi {phi:g}: striped at T~_A {', '.join(f'{t:g}' for t in sorted(st))}, not at "
                              f"{', '.join(f'{c.torque:g} ({_seed_verdicts(c)})' for c in un)}"
                              + (f"; the bands formed by strain {ons}" if ons else ""))
-        v = REFUTED if bad else (UNDECIDED if above else CONFIRMED)
+            if open_:
+                above[-1] += "; open: no striped state raised to that torque yet"
+        v = REFUTED if (bad or lost) else (UNDECIDED if any(a.endswith(" yet") for a in above) else CONFIRMED)
         why = (f"{len(striped_pos)} of {len(pos)} positive-torque points striped; "
                f"{len(nonpos) - len(bad)} of {len(nonpos)} points with T~_A <= 0 not striped "
                f"({', '.join(f'phi {c.phi:g} T~_A {c.torque:g}' for c in nonpos)})")
+        why += "; from a random start stripes appear " + "; ".join(thresholds(pos))
         if above:
-            why += ("; but not a threshold in the torque at low phi: " + "; ".join(above)
-                    + " (the stronger the torque, the later the bands form, so whether the unstriped points "
-                      "form bands after the end of their runs is open: longer runs or more seeds decide)")
+            why += ("; at low phi the strongest torques form no bands from a random start: " + "; ".join(above)
+                    + " (at each phi the stronger the torque, the later the bands form)")
+        if raised:
+            why += ("; a striped state with the torque raised (stage strengthen, from phi "
+                    + ", ".join(sorted({f"{r['phi']:g}" for r in raised})) + f", T~_A {CHANGED['strengthen']:g}): "
+                    + ", ".join(f"to {r['torque']:g} {'still striped' if r['striped'] else 'not striped'} after "
+                                f"{r['strain']:.0f} units of strain (S(k*_y) {r['s_start']:.3g} -> {r['s_end']:.3g})"
+                                for r in raised))
+            if held and not lost:
+                why += (" (so those torques hold bands: a random start forms them late, not never)")
+            if lost:
+                why += (" (so the striped range at " + ", ".join(sorted({f"phi {c.phi:g}" for c in lost}))
+                        + " ends at a strong torque: not a threshold above which stripes form)")
     else:
         v, why = UNDECIDED, (f"{len(striped_pos)} striped positive-torque points; no T~_A <= 0 point run yet"
                              if not nonpos else "no striped point yet")
@@ -896,15 +955,7 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
         v, why = UNDECIDED, "needs points at T~_A and -T~_A"
     out.append(("Psi_1 is an imperfectly odd function of T~_A", v, why))
     # 7. weakening / reversing the torque re-randomizes; planar extension stays random
-    def ended(stage):
-        out = []
-        for p in sorted((data / stage).glob("*/summary.json")):
-            sm = json.loads(p.read_text())
-            t = (((sm.get("scene") or {}).get("interactions") or {}).get("active_torque") or {}).get("torque")
-            out.append((t, bool((sm.get("stripes") or {}).get("striped"))))
-        return out
-
-    prot, relax = ended("protocol"), ended("relax")
+    prot, relax = ([(r["torque"], r["striped"]) for r in ended(data, st)] for st in ("protocol", "relax"))
     relax_txt = ("; weakened from T~_A = " + f"{SOURCE_TORQUE:g} (stage relax): "
                  + ", ".join(f"to {t:g} {'still striped' if st else 'not striped'}" for t, st in relax)) if relax else ""
     if prot:
@@ -975,7 +1026,7 @@ def remaining(data) -> list[str]:
     rerun = sources_to_rerun(base, None)  # from the committed data alone
 
     def rate(sc):  # the driver's cost: the measured s/strain of similar saved points, else the model
-        r, _ = measured_rate(sc, costs) if not sc.system.initial else (None, "")
+        r, _ = measured_rate(sc, costs)
         return r or estimate(sc).get("seconds_per_strain") or 0.0
 
     out = []
@@ -984,7 +1035,14 @@ def remaining(data) -> list[str]:
         scene = base.with_overrides(fixed) if fixed else base
         todo = [(n, sc) for n, sc in points(scene, parse_grid(grid_items))
                 if not committed(stage, n, sc) or (stage, n) in rerun]
-        hours = sum(rate(sc) * (sc.run.strain or 0.0) for _, sc in todo) / 3600
+        start = 0.0  # a protocol continues its source's state (its clock and phi) from the source's strain
+        if source:
+            f = data / source[0][0] / source[0][1] / "summary.json"
+            src = json.loads(f.read_text()) if f.is_file() else {}
+            start = float(src.get("strain", 0.0))
+            if src.get("phi"):
+                todo = [(n, sc.with_overrides([f"system.phi={src['phi']}"])) for n, sc in todo]
+        hours = sum(rate(sc) * max((sc.run.strain or 0.0) - start, 0.0) for _, sc in todo) / 3600
         total += hours
         names = [n + (" (again: a protocol needs its final state)" if (stage, n) in rerun else "") for n, _ in todo]
         if names:
@@ -1114,8 +1172,12 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
     L += ["## The pair experiment", "", _img(figs, "pair", "relative trajectories of a pair"), "",
           "`activesusp pair --torques 0 20 60 110 -20 -60 -o docs/reproduction/data/pair`: two rotors in shear, "
           "initial y offset of one radius, A upstream at 6 a.", ""]
-    L += ["## Relaxation of a thick stripe after the torque is weakened", "",
-          _img(figs, "relax", "width after a sudden weakening of the torque"), ""]
+    L += ["## A striped state after the torque is weakened or raised", "",
+          _img(figs, "relax", "S(k*_y) and the width after a sudden change of the torque"), "",
+          f"Stage relax: the thick stripes of phi 0.5, T~_A {CHANGED['relax']:g} (width_seed2, strain 100) with the "
+          "torque weakened (circles); stage strengthen: the bands of phi 0.3, T~_A "
+          f"{CHANGED['strengthen']:g} (long_03, strain 300) with the torque raised to torques where a random start "
+          "forms no bands by strain 300 (squares). The verdicts use the stripe test over each run's window.", ""]
     L += ["## Every point", ""] + points_table(comb) + [""]
     L += ["## Not yet run", "", "Continue with the driver (it resumes and skips what is committed):", ""]
     L += remaining(data) or ["- nothing: every stage of run.py is committed"]

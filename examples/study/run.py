@@ -12,11 +12,15 @@ the study finds no stripes), ``signs_more`` (T~_A = -20, -60 at phi 0.4 and 0.3:
 both signs of the torque at every phi of the fit), ``phase_06`` and ``phase_07`` (the phase boundary at phi 0.6, 0.7,
 T~_A 20-110), ``long`` (phi 0.4 at T~_A 40-80 to strain 200: their onset is late), ``long_03`` (phi 0.3 to
 strain 300: at strain 100 the band signal still grows), ``long_seed2`` (phi 0.4, T~_A 80, seed 2 to strain 200: the
-seeds disagree there), ``signs_06`` (T~_A = -60, -20 at phi 0.6),
+seeds disagree there), ``signs_06`` (T~_A = -60, -20 at phi 0.6), ``threshold`` (T~_A = 10 at phi 0.3-0.5:
+the lower end of the striped range) and ``threshold_06`` (T~_A = 40 at phi 0.6, between the unstriped 20
+and the striped 60),
 ``reverse`` (phi 0.5 at -gammadot with the same *relative* torque: the mirror image of the
 +gammadot points, a check of the mirror symmetry; lambda_odd and lambda_even need Psi_1 at the
 same T_A at both rates, i.e. the points at -T~_A, which the mirror supplies from ``signs``), ``relax`` (the thick stripes of
-phi 0.5, T~_A = 60 with the torque suddenly weakened to 40, 20, 10), ``protocol`` (the striped
+phi 0.5, T~_A = 60 with the torque suddenly weakened to 40, 20, 10), ``strengthen`` (the striped phi 0.3,
+T~_A = 60 state at strain 300 with the torque raised to 80 and 110, where a random start forms no
+bands by strain 300), ``protocol`` (the striped
 phi 0.6, T~_A = 60 state with the torque switched to 0 and -60), ``extension`` (the
 planar-extension control at phi 0.6, T~_A = 60). The protocol stages start from the final state
 of their source point (its run directory, or its saved results, which keep the final checkpoint);
@@ -86,11 +90,19 @@ STAGES = {
     # the rheology for both signs of the torque at phi 0.6 too (the protocol stage's T~_A -60 starts
     # from a striped state and runs 30 units: not a steady state from a random start)
     "signs_06": (["interactions.active_torque.torque=-60,-20", "system.phi=0.6"], []),
+    # the lower threshold: every phi <= 0.5 is striped at T~_A 20 (phi 0.6 is not): T~_A 10 from a random start
+    "threshold": (["interactions.active_torque.torque=10", "system.phi=0.5,0.4,0.3"], []),
+    # phi 0.6: not striped at T~_A 20, striped at 60
+    "threshold_06": (["interactions.active_torque.torque=40", "system.phi=0.6"], []),
     # the mirror check: the relative torque at -gammadot is the mirror image of the same point at +gammadot
     "reverse": (["interactions.active_torque.torque=20,60", "system.phi=0.5"], ["flow.rate=-1"]),
     # protocols from a finished point's final state (system.initial = its run directory)
     # (the state keeps its clock: 30 units of strain after the source's 100)
     "relax": (["interactions.active_torque.torque=40,20,10"], ["run.strain=130"], ("width_seed2", "torque=60_phi=0.5")),
+    # phi 0.3 is striped from a random start at T~_A 20-60 but not at 80 by strain 300 (onsets 65, 118, 162):
+    # does a striped state survive the stronger torque (slow formation) or dissolve (no stripes there)?
+    # The striped T~_A 60 state at strain 300, strengthened to 80 and 110, 100 units of strain
+    "strengthen": (["interactions.active_torque.torque=80,110"], ["run.strain=400"], ("long_03", "torque=60_phi=0.3")),
     "protocol": (["interactions.active_torque.torque=0,-60"], ["run.strain=130"], ("phase_06", "torque=60_phi=0.6")),
     "extension": (["interactions.active_torque.torque=60", "system.phi=0.6"], ["flow.kind=planar_extension",
                                                                               "run.strain=60"]),

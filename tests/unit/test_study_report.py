@@ -209,3 +209,40 @@ def test_the_threshold_verdict_gives_the_earliest_onset_of_each_striped_torque(r
     combs = report.combine(pts)
     assert report._onsets(combs) == "65 (T~_A 20), 91 (T~_A 40)"
     assert report._onsets([]) == ""
+
+
+def test_the_torque_where_stripes_appear_is_bracketed_per_phi(report, tmp_path):
+    """thresholds(): the strongest unstriped torque below the weakest striped one, and that one;
+    a phi striped at its weakest torque has only an upper bound, one never striped a lower one."""
+    pts = [_point(report, tmp_path, s, 10.0, 0.1, striped=st, torque=t)
+           for s, t, st in ((1, 10.0, False), (2, 20.0, True), (3, 40.0, True), (4, 80.0, False))]
+    assert report.thresholds(report.combine(pts)) == ["phi 0.5: between 10 and 20"]
+    assert report.thresholds(report.combine(pts[1:])) == ["phi 0.5: at or below 20 (the weakest torque run)"]
+    assert report.thresholds(report.combine([pts[0], pts[3]])) == ["phi 0.5: above 80 (no run striped)"]
+
+
+@pytest.mark.parametrize("raised, verdict", [(None, "UNDECIDED"), (True, "CONFIRMED"), (False, "REFUTED")])
+def test_a_striped_state_raised_to_an_unstriped_torque_decides_the_threshold_claim(report, tmp_path, raised,
+                                                                                  verdict):
+    """A random start unstriped at a torque above a striped one leaves the threshold claim open
+    until a striped state is raised to that torque (stage strengthen): bands that survive there
+    mean a late onset (confirmed), bands that dissolve mean the striped range ends (refuted)."""
+    pts = [_point(report, tmp_path, s, 10.0, 0.1, striped=st, torque=t)
+           for s, t, st in ((1, 0.0, False), (2, 20.0, True), (3, 80.0, False))]
+    data = tmp_path / "data"
+    data.mkdir()
+    if raised is not None:
+        d = data / "strengthen" / "torque=80"
+        d.mkdir(parents=True)
+        (d / "summary.json").write_text(json.dumps({
+            "status": "completed", "phi": 0.5, "strain": 400.0, "stripes": {"striped": raised},
+            "scene": {"interactions": {"active_torque": {"torque": 80.0}}}}))
+        (d / "series.csv").write_text("strain,striped,s_y\n300,1,120\n350,1,90\n400,1,80\n")
+    claims = report.verdicts(report.combine(pts), {}, report.theory_alpha(), data)
+    claim, v, why = claims[0]
+    assert "threshold" in claim
+    assert v == getattr(report, verdict)
+    assert "phi 0.5: at or below 20" in why
+    if raised is not None:
+        assert f"to 80 {'still striped' if raised else 'not striped'} after 100 units of strain" in why
+        assert "S(k*_y) 120 -> 80" in why
