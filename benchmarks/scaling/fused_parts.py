@@ -79,8 +79,8 @@ def _stats(k, pi, pj, dist, radius, xi):
 @njit
 def _heun(k, pi, pj, rij, dist, radius, xi, delta, L):
     for _ in range(k):
-        F._heun_stretch(pi, pj, rij, dist, rij, dist, rij, dist, radius, xi, xi, delta, delta, L, 1e-4,
-                        2000.0, 1000.0, np.inf)
+        F.heun_stretch(pi, pj, rij, dist, rij, dist, rij, dist, radius, xi, xi, delta, delta, L, L, 1e-4,
+                       2000.0, 1000.0, np.inf)
 
 
 def timed(f, *args, k=400):
@@ -102,7 +102,7 @@ def main(ns):
         fp = sim.fast_path
         xi = np.array(fp.contact.stretch(ctx))
         pi, pj, h, hinv, radius = ctx.pi, ctx.pj, st.box.h.copy(), st.box.hinv.copy(), st.radius
-        drag, F0, T0 = fp._constant_parts(ctx)
+        drag, F0, T0, _ = fp._constant_parts(ctx)
         delta = np.array(sim.delta)
         near = (ctx.dist - radius[pi] - radius[pj]) < 10 * sim.integrator.max_displacement
         npi, npj, nrij, ndist, nxi = pi[near], pj[near], ctx.rij[near], ctx.dist[near], xi[near]
@@ -128,7 +128,7 @@ def main(ns):
             c = time.process_time()
             kernel(*args)
             acc["cpu"] += time.process_time() - c
-            acc["steps"] += int(args[-1].out_i[0])  # the Report: steps done
+            acc["steps"] += int(args[6].out_i[0])  # the Report (after law, factor): steps done
 
         sim.run(strain=sim.state.strain + 0.02)  # warm segment
         FP.K.pc_steps = timed_kernel

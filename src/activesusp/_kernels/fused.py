@@ -414,6 +414,21 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
     near = max(10.0 * max_displacement, 0.02) if dt_fixed == 0.0 else max(0.05, 10.0 * max_displacement)
     if law.on:
         near = math.inf  # every listed pair: the factorization's pattern is the list's
+    # The near set is selected from the whole list's geometry and then kept over steps: `acc`
+    # bounds how far any listed pair has moved relative to its partner since the selection
+    # (the per-step bound below, summed), so no pair left out can touch while acc < near. It
+    # is selected afresh before that can happen (`fresh`). `have`: rij, dist hold the
+    # geometry of the current pairs at (pos, h), the last corrector's (the same arrays the
+    # start of the step would compute, bit for bit).
+    m = P if law.on else 0
+    idx = sel
+    rij = np.empty((0, 2))
+    dist = np.empty(0)
+    xi_s = xi0
+    have = False
+    fresh = True
+    acc = 0.0
+    last_bound = 0.0
     while done < max_steps:
         # --- the start of the step: would the generic context rebuild the list? -----------
         hr, _ = reduced_basis(h)
@@ -433,16 +448,16 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
             stop = STOP_GENERIC
             out_i[2] = REASON_REBUILD
             break
-        rij_f, dist_f = pair_geometry(pos, h, hinv, full_pi, full_pj)
         # the near pairs: only they can touch within this step (checked below); the others
         # have no stretch and no force at any geometry of the step, so every pair kernel
         # runs over the near pairs, in list order (the same sums as over the whole list)
-        m = 0
         if law.on:  # every pair (the factorization's pattern): no gather
-            m = P
-            idx = sel
-            pi, pj, rij, dist, xi_s = full_pi, full_pj, rij_f, dist_f, xi0  # xi0 is written at the commit only
-        else:
+            if not have:
+                rij, dist = pair_geometry(pos, h, hinv, full_pi, full_pj)
+            pi, pj, xi_s = full_pi, full_pj, xi0  # xi0 is written at the commit only
+        elif fresh or not have or acc + 1.5 * last_bound >= near:
+            rij_f, dist_f = pair_geometry(pos, h, hinv, full_pi, full_pj)
+            m = 0
             for q in range(P):
                 if dist_f[q] - radius[full_pi[q]] - radius[full_pj[q]] < near:
                     sel[m] = q
@@ -453,6 +468,8 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
             rij = rij_f[idx]
             dist = dist_f[idx]
             xi_s = xi0[idx]
+            acc = 0.0
+            fresh = False
         xi_p = np.zeros((m, 2))
         xi_new = np.zeros((m, 2))
         ok, vmax = _solve_any(pi, pj, rij, dist, radius, xi_s, kn, kt, F0, T0, drag, law, fac, L, delta, Fw, Tw)
@@ -532,7 +549,12 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
         # displacement of a pair over the step is at most ||L|| |r| dt (affine) plus
         # (1 + ||L|| dt / 2) 2 max|Delta| dt (the disturbance, mapped through the mid cell)
         dmax = max(vmax, vmax_p)
-        if not law.on and lnorm * (r_list + skin) * dt + (1.0 + 0.5 * lnorm * dt) * 2.0 * dmax * dt >= near:
+        bound = lnorm * (r_list + skin) * dt + (1.0 + 0.5 * lnorm * dt) * 2.0 * dmax * dt
+        if not law.on and acc + bound >= near:
+            if acc > 0.0:  # the set was selected at an earlier step: select it afresh, redo the step
+                fresh = True
+                last_bound = bound
+                continue
             stop = STOP_GENERIC
             out_i[2] = 12
             break
@@ -571,6 +593,13 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
             for q in range(m):
                 xi0[idx[q], 0] = xi_new[q, 0]
                 xi0[idx[q], 1] = xi_new[q, 1]
+        # the next step starts from this geometry and stretch (the near set's, or the list's)
+        rij, dist = rij_n, dist_n
+        if not law.on:
+            xi_s = xi_new
+        have = True
+        acc += bound
+        last_bound = bound
         h = hd
         t = t_new
         strain = strain + strain_per_time * dt
