@@ -780,7 +780,8 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
                                 f"{r['strain']:.0f} units of strain (S(k*_y) {r['s_start']:.3g} -> {r['s_end']:.3g})"
                                 for r in raised))
             if held and not lost:
-                why += (" (so those torques hold bands: a random start forms them late, not never)")
+                why += (" (so those torques hold bands once formed; the random starts had not formed them by the end of "
+                        "their runs, and whether they would is not shown)")
             if lost:
                 why += (" (so the striped range at " + ", ".join(sorted({f"phi {c.phi:g}" for c in lost}))
                         + " ends at a strong torque: not a threshold above which stripes form)")
