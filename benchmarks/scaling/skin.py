@@ -1,7 +1,10 @@
 """The neighbour-list skin of the full model: CPU ms/step of the compiled step for several
 skins, from one warmed state (deep copies), the skins interleaved round by round.
 
-    python benchmarks/scaling/skin.py N PHI SKINS SEGMENT      e.g.  3000 0.5 0.3,0.2,0.1 0.03
+    python benchmarks/scaling/skin.py N PHI SKINS SEGMENT [SCENE.toml [TORQUE]]
+    e.g.  3000 0.5 0.3,0.2,0.1 0.03;  3000 0.7 0.2,0.1 0.01 examples/study/stripes.toml 60
+
+(default the full model, mu = 1, T~_A 20; with SCENE, that scene file at N, PHI and TORQUE).
 
 The dynamics do not depend on the skin (it only decides which pairs beyond the interaction
 range are listed); the cost does: every listed pair enters the block factorization's pattern.
@@ -22,8 +25,14 @@ def main():
     n, phi = int(sys.argv[1]), float(sys.argv[2])
     skins = [float(x) for x in sys.argv[3].split(",")]
     seg = float(sys.argv[4])
-    base = Scene.from_dict({"system": {"n": n, "phi": phi, "seed": 1}, "flow": {"kind": "simple_shear", "rate": 1.0},
-                            "interactions": copy.deepcopy(FULL), "run": {"strain": 1.0}}).build_simulation()
+    if len(sys.argv) > 5:
+        over = [f"system.n={n}", f"system.phi={phi}", "run.strain=1.0"]
+        if len(sys.argv) > 6:
+            over.append(f"interactions.active_torque.torque={float(sys.argv[6])}")
+        base = Scene.load(sys.argv[5]).with_overrides(over).build_simulation()
+    else:
+        base = Scene.from_dict({"system": {"n": n, "phi": phi, "seed": 1}, "flow": {"kind": "simple_shear", "rate": 1.0},
+                                "interactions": copy.deepcopy(FULL), "run": {"strain": 1.0}}).build_simulation()
     base.run(strain=0.3)
     sims = {}
     for sk in skins:

@@ -83,17 +83,21 @@ STAGES = {
     "phase_06": (["interactions.active_torque.torque=60,20,110", "system.phi=0.6"], []),
     "long": (["interactions.active_torque.torque=40,60,80", "system.phi=0.4"], ["run.strain=200"]),
     "long_03": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.3"], ["run.strain=300"]),
-    "phase_07": (["interactions.active_torque.torque=20,60,110", "system.phi=0.7"], []),
+    # the dense points with a smaller neighbour-list skin (it decides only which pairs beyond the
+    # interaction range are listed: the same dynamics to round-off, a smaller factorization pattern):
+    # CPU ms/step of the study's scene at N = 3000, T~_A 60 (benchmarks/scaling/skin.py, 2026-12-22):
+    # phi 0.7 33.4 / 31.9 / 29.3 / 28.9 at skin 0.2 / 0.1 / 0.05 / 0.03; phi 0.6 13.3 / 11.5 / 11.7 at 0.2 / 0.1 / 0.05
+    "phase_07": (["interactions.active_torque.torque=20,60,110", "system.phi=0.7"], ["run.skin=0.05"]),
     # the seeds disagree at phi 0.4, T~_A 80 (seed 1 striped at strain 200, seed 2 not at 100):
     # seed 2 to strain 200
     "long_seed2": (["interactions.active_torque.torque=80", "system.phi=0.4"], ["run.strain=200", "system.seed=2"]),
     # the rheology for both signs of the torque at phi 0.6 too (the protocol stage's T~_A -60 starts
     # from a striped state and runs 30 units: not a steady state from a random start)
-    "signs_06": (["interactions.active_torque.torque=-60,-20", "system.phi=0.6"], []),
+    "signs_06": (["interactions.active_torque.torque=-60,-20", "system.phi=0.6"], ["run.skin=0.1"]),
     # the lower threshold: every phi <= 0.5 is striped at T~_A 20 (phi 0.6 is not): T~_A 10 from a random start
     "threshold": (["interactions.active_torque.torque=10", "system.phi=0.5,0.4,0.3"], []),
     # phi 0.6: not striped at T~_A 20, striped at 60
-    "threshold_06": (["interactions.active_torque.torque=40", "system.phi=0.6"], []),
+    "threshold_06": (["interactions.active_torque.torque=40", "system.phi=0.6"], ["run.skin=0.1"]),
     # the mirror check: the relative torque at -gammadot is the mirror image of the same point at +gammadot
     "reverse": (["interactions.active_torque.torque=20,60", "system.phi=0.5"], ["flow.rate=-1"]),
     # protocols from a finished point's final state (system.initial = its run directory)
