@@ -176,6 +176,8 @@ def test_a_source_saved_without_its_final_state_is_run_again_while_its_protocol_
     commit("width_seed2", "torque=60_phi=0.5", 100.0)
     for t in (40, 20, 10):  # relax: every point saved, so its source is not needed again
         commit("relax", f"torque={t}", 130.0)
+    for t in (80, 110):  # strengthen: likewise
+        commit("strengthen", f"torque={t}", 400.0)
     commit("protocol", "torque=0", 130.0)  # protocol: torque=-60 still to run
     assert driver.sources_to_rerun(study, tmp_path / "runs") == {("phase_06", "torque=60_phi=0.6")}
     commit("phase_06", "torque=60_phi=0.6", 100.0, checkpoint=True)  # once it keeps it: nothing to rerun
