@@ -30,6 +30,27 @@ SKIN_DEFAULT = 0.3
 SKIN_PAIR_RESISTANCE = 0.2
 
 
+def default_skin(pair_resistance: bool, n: int, phi: float) -> float:
+    """The neighbour-list skin a scene gets when it names none (units of a).
+
+    Without pair resistance 0.3. Where pairs resist, every listed pair enters the block
+    factorization's pattern, and the best skin trades the list builds (their fill-reducing
+    ordering) against that pattern: 0.2 below phi 0.55, where the particles move far between
+    builds; 0.1 from phi 0.55; 0.05 from phi 0.65 at N >= 2000, where the dense factorization
+    dominates and the particles barely move. Measured (benchmarks/scaling/skin.py, CPU ms/step,
+    2026-12-22, AMD EPYC, the full model unless noted, skins 0.2 / 0.1 / 0.05): N = 500 phi 0.5
+    0.72 / 0.83 / - (0.15: 0.79); N = 3000 phi 0.5 4.69 / 4.57 / 5.00; N = 500 phi 0.7 2.25 /
+    2.12 / 2.16; N = 3000 phi 0.6 (the study's scene, T~_A 60) 13.3 / 11.5 / 11.7; N = 3000
+    phi 0.7 (the study's scene) 33.4 / 31.9 / 29.3. The dynamics do not depend on the skin."""
+    if not pair_resistance:
+        return SKIN_DEFAULT
+    if phi < 0.55:
+        return SKIN_PAIR_RESISTANCE
+    if phi < 0.65 or n < 2000:
+        return 0.1
+    return 0.05
+
+
 @attrs.define(eq=False)
 class StepContext:
     """Geometry and flow at one instant, shared by every interaction in a step.
@@ -103,8 +124,9 @@ class Simulation:
         optionally ``next_due(sim)``, the output clock (strain, or time without flow) from
         which ``observe`` next records: the fused steps then run up to it; an observer without
         it is called after every step)
-    skin : neighbour-list skin in units of a (default None: 0.2 where pairs resist, i.e. with
-        lubrication or dashpots, else 0.3; a performance knob only)
+    skin : neighbour-list skin in units of a (default None: :func:`default_skin`, 0.3 without
+        pair resistance, where pairs resist (lubrication, dashpots) 0.2 below phi 0.55, 0.1
+        above, 0.05 from phi 0.65 at N >= 2000; a performance knob only)
     max_overlap : hard bound on any overlap relative to the smaller radius; beyond it the
         run stops with a diagnostic (default 0.1)
     fast_path : take the fused compiled step where the scene allows it (drag, active torque,
@@ -177,9 +199,9 @@ class Simulation:
         self.uses_pair_resistance = any(i.has_pair_resistance() for i in self.interactions)
         # the skin only trades list rebuilds against listed pairs (the dynamics do not depend
         # on it): where pairs resist, every listed pair enters the factorization's pattern
-        # and fills it, and 0.2 is faster than 0.3 (benchmarks/scaling/results.md)
-        self.skin = float(skin) if skin is not None else (SKIN_PAIR_RESISTANCE if self.uses_pair_resistance
-                                                          else SKIN_DEFAULT)
+        # and fills it (default_skin)
+        self.skin = float(skin) if skin is not None else default_skin(
+            self.uses_pair_resistance, state.n, state.area_fraction)
         self.neighbors = None
         if self.pairwise:
             from .neighbors import NeighborList
