@@ -30,7 +30,11 @@ SCENES = {
     "full N=10000": (10000, 0.5, 20.0, 0.1, 0.03),
     "full N=3000 T+110": (3000, 0.5, 110.0, 0.1, 0.03),
     "full N=3000 phi 0.7": (3000, 0.7, 20.0, 0.05, 0.01),
+    "contact N=3000": (3000, 0.5, 20.0, 0.2, 0.1),
 }
+#: the interactions of a scene, where not FULL
+CONTACT = {"stokes_drag": {}, "frictional_contact": {"mu": 1.0}, "active_torque": {"torque": 20.0}}
+INTER = {"contact N=3000": CONTACT}
 CHILD = r"""
 import json, sys, time, copy
 from activesusp.scene import Scene
@@ -84,7 +88,7 @@ def main(argv=None):
                   + " | ".join(f"{c} steps/strain" for c in commits) + " |")
             print("|---|---|---|---|---|---|")
             for name in names:
-                spec = [FULL, *SCENES[name]]
+                spec = [INTER.get(name, FULL), *SCENES[name]]
                 res = {c: [] for c in commits}
                 for _ in range(args.rounds):
                     for c, t in zip(commits, trees):
