@@ -337,8 +337,10 @@ def figure_width(comb, out, alpha):
     return _save(fig, out, "width_vs_torque"), fits
 
 
-def figure_phase(comb, out, fit, phi_in_measured, gap_measured):
-    fig, axs = _fig(6.5, 4.5)
+def figure_phase(comb, out, fit, phi_in_measured, gap_measured, raised=()):
+    """The phase diagram; ``raised``: the strengthen stage's points (:func:`ended`), drawn as
+    stars inside the random start's circle (filled: the raised striped state kept its bands)."""
+    fig, axs = _fig(9.0, 4.5)
     ax = axs[0, 0]
     pts = [c for c in _shear(comb) if c.torque >= 0]
     for c in pts:
@@ -346,8 +348,13 @@ def figure_phase(comb, out, fit, phi_in_measured, gap_measured):
         mixed = 0 < sum(votes) < len(votes)
         ax.scatter(c.torque, c.phi, s=60, marker="o", facecolors=("C3" if c.striped else "none"),
                    edgecolors=("C1" if mixed else ("C3" if c.striped else "k")), lw=1.5)
+    for r in raised:
+        ax.scatter(r["torque"], r["phi"], s=30, marker="*", facecolors=("C3" if r["striped"] else "none"),
+                   edgecolors="C3" if r["striped"] else "k", lw=0.8)
     ax.scatter([], [], c="C3", label="striped (S(k_y) verdict, window majority)")
     ax.scatter([], [], facecolors="none", edgecolors="k", label="not striped")
+    if raised:
+        ax.scatter([], [], s=30, marker="*", c="C3", label="a striped state raised to this torque kept its bands")
     if fit is not None:
         labels = [rf"measured $\phi_{{in}}={phi_in_measured:.2f}$, $L_g={gap_measured:.1f}a$"] + [
             rf"$\phi_{{in}}={pin}$, $L_g = 2a$" for pin in ASSUMED_PHI_IN]
@@ -364,7 +371,7 @@ def figure_phase(comb, out, fit, phi_in_measured, gap_measured):
     ax.set_xlabel(r"$\tilde T_A$")
     ax.set_ylabel(r"$\phi$")
     ax.set_title(r"boundary $L_s(\tilde T_A) = \phi L_g / (\phi_{in} - \phi)$ with the fitted $L_s$", fontsize=9)
-    ax.legend(frameon=False, fontsize=7, loc="lower right")
+    ax.legend(frameon=False, fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     return _save(fig, out, "phase_diagram")
 
 
@@ -1074,7 +1081,7 @@ def build(data: Path, out: Path) -> Path:
             break
     gaps = [c.stripe("gap")[0] for c in striped]
     gap = float(np.nanmin(gaps)) if gaps else math.nan
-    figs["phase"] = figure_phase(comb, out, fits.get("width"), phi_in, gap)
+    figs["phase"] = figure_phase(comb, out, fits.get("width"), phi_in, gap, ended(data, "strengthen"))
     figs["z"] = figure_vs_torque(comb, out, "z_vs_torque", [(lambda c: c.z(), "Z")])
     figs["rheology"] = figure_vs_torque(comb, out, "rheology_vs_torque", [
         (lambda c: c.rheo("eta"), r"$\eta/\eta_0$"), (lambda c: c.rheo("eta_rot"), r"$\eta_{rot}/\eta_0$"),
@@ -1143,7 +1150,8 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
           "conservation widths take N_s = m* and cannot disagree with it. The conservation width is the study's "
           "own definition (phi L_box = phi_in N_s L_s), so it is the one to compare with the study's numbers.", ""]
     L += ["## Phase diagram", "", _img(figs, "phase", "phase diagram"), "",
-          f"Filled: striped; open: not; orange edge: seeds disagree. Boundary: the particle-conservation relation "
+          f"Filled: striped; open: not; orange edge: seeds disagree; star: a striped state with the torque raised "
+          f"to that value (stage strengthen), filled where it kept its bands. Boundary: the particle-conservation relation "
           f"L_s = phi L_g / (phi_in - phi) with the fitted width law, phi_in and L_g all of the half-level definition "
           f"(the one measured at every point): the measured phi_in (mean over the striped points: {_fmt(phi_in, nd=3)}) "
           f"and the smallest measured gap "
