@@ -14,7 +14,8 @@ T~_A 20-110), ``long`` (phi 0.4 at T~_A 40-80 to strain 200: their onset is late
 strain 300: at strain 100 the band signal still grows), ``long_seed2`` (phi 0.4, T~_A 80, seed 2 to strain 200: the
 seeds disagree there), ``signs_06`` (T~_A = -60, -20 at phi 0.6), ``threshold`` (T~_A = 10 at phi 0.3-0.5:
 the lower end of the striped range) and ``threshold_06`` (T~_A = 40 at phi 0.6, between the unstriped 20
-and the striped 60),
+and the striped 60), ``passive`` (T~_A = 0 at phi 0.4, 0.3, 0.6: the passive reference of the
+contact and viscosity claims),
 ``reverse`` (phi 0.5 at -gammadot with the same *relative* torque: the mirror image of the
 +gammadot points, a check of the mirror symmetry; lambda_odd and lambda_even need Psi_1 at the
 same T_A at both rates, i.e. the points at -T~_A, which the mirror supplies from ``signs``), ``relax`` (the thick stripes of
@@ -96,6 +97,9 @@ STAGES = {
     "signs_06": (["interactions.active_torque.torque=-60,-20", "system.phi=0.6"], ["run.skin=0.1"]),
     # the lower threshold: every phi <= 0.5 is striped at T~_A 20 (phi 0.6 is not): T~_A 10 from a random start
     "threshold": (["interactions.active_torque.torque=10", "system.phi=0.5,0.4,0.3"], []),
+    # the passive reference at the phi where only active points were run: "active rotors are less in
+    # contact than passive ones" and the lowering of eta need T~_A = 0 beside them
+    "passive": (["interactions.active_torque.torque=0", "system.phi=0.4,0.3,0.6"], []),
     # phi 0.6: not striped at T~_A 20, striped at 60
     "threshold_06": (["interactions.active_torque.torque=40", "system.phi=0.6"], ["run.skin=0.1"]),
     # the mirror check: the relative torque at -gammadot is the mirror image of the same point at +gammadot
