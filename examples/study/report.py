@@ -739,9 +739,15 @@ def thresholds(pos) -> list[str]:
         if not st:
             out.append(f"phi {phi:g}: above {max(c.torque for c in at):g} (no run striped)")
             continue
-        below = [c.torque for c in at if not c.striped and c.torque < min(st)]
-        out.append(f"phi {phi:g}: between {max(below):g} and {min(st):g}" if below
-                   else f"phi {phi:g}: at or below {min(st):g} (the weakest torque run)")
+        below = [c for c in at if not c.striped and c.torque < min(st)]
+        if not below:
+            out.append(f"phi {phi:g}: at or below {min(st):g} (the weakest torque run)")
+            continue
+        b = max(below, key=lambda c: c.torque)
+        late = _onsets([b])  # bands that formed too late in the run to hold most of its window
+        out.append(f"phi {phi:g}: between {b.torque:g} and {min(st):g}"
+                   + (f" (at {b.torque:g} the bands formed only by strain {late.split(' (')[0]}, late in its run)"
+                      if late else ""))
     return out
 
 

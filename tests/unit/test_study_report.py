@@ -219,6 +219,9 @@ def test_the_torque_where_stripes_appear_is_bracketed_per_phi(report, tmp_path):
     assert report.thresholds(report.combine(pts)) == ["phi 0.5: between 10 and 20"]
     assert report.thresholds(report.combine(pts[1:])) == ["phi 0.5: at or below 20 (the weakest torque run)"]
     assert report.thresholds(report.combine([pts[0], pts[3]])) == ["phi 0.5: above 80 (no run striped)"]
+    pts[0].summary["stripes"].update(onset=84.0, onset_reached=True)  # bands late in the unstriped run
+    assert report.thresholds(report.combine(pts)) == [
+        "phi 0.5: between 10 and 20 (at 10 the bands formed only by strain 84, late in its run)"]
 
 
 @pytest.mark.parametrize("raised, verdict", [(None, "UNDECIDED"), (True, "CONFIRMED"), (False, "REFUTED")])
