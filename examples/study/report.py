@@ -763,7 +763,7 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
         # above a threshold: at each phi no unstriped point at a stronger torque than a striped one,
         # unless a striped state raised to that torque (stage strengthen) keeps its bands: then the
         # random start had not yet formed them (a slow onset), and the torque does support stripes
-        raised = ended(data, "strengthen")
+        raised = sorted(ended(data, "strengthen"), key=lambda r: r["torque"])
         above, held, lost = [], [], []
         for phi in _phis(pos):
             st = [c.torque for c in striped_pos if c.phi == phi]
