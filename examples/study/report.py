@@ -11,7 +11,8 @@ save_results.py, and by the protocol scripts): ``<stage>/<point>/summary.json`` 
 rheology and stripe measures with errors), ``series.csv`` (stripe measures per frame),
 ``profiles.csv``, ``rheology.csv``, ``final.npz``; ``pair/pair.csv`` (the pair experiment);
 ``relax/<point>/`` (a thick stripe after the torque is weakened); ``strengthen/<point>/`` (a striped
-state after the torque is raised); ``protocol/<point>/`` (the torque switched off or reversed); ``reverse/<point>/`` (runs at -gammadot, for lambda_odd/even).
+state after the torque is raised); ``protocol/<point>/`` (the torque switched off or reversed);
+``reverse/<point>/`` (runs at -gammadot, for lambda_odd/even).
 
 Seeds. Points that differ only in the seed are combined: the mean over seeds, with the error
 the larger of the standard error over seeds and the in-run block errors' root mean square over
@@ -591,10 +592,10 @@ def figure_relax(data, out):
         t_to = (((summ.get("scene") or {}).get("interactions") or {}).get("active_torque") or {}).get("torque")
         lab = rf"$\phi$ {summ.get('phi'):g}: $\tilde T_A$ {CHANGED[stage]:g} $\to$ {t_to:g}"
         x = s["strain"] - s["strain"][0]
-        axs[0, 0].semilogy(x, np.maximum(s["s_y"], 1e-2), "o-" if stage == "relax" else "s--", ms=2, lw=0.8,
-                           color=f"C{k}", label=lab)
+        style = "o-" if stage == "relax" else "s--"
+        axs[0, 0].semilogy(x, np.maximum(s["s_y"], 1e-2), style, ms=2, lw=0.8, color=f"C{k}", label=lab)
         key = "width_conservation" if "width_conservation" in s else "width"
-        axs[0, 1].plot(x, s[key], "o-" if stage == "relax" else "s--", ms=2, lw=0.8, color=f"C{k}", label=lab)
+        axs[0, 1].plot(x, s[key], style, ms=2, lw=0.8, color=f"C{k}", label=lab)
     axs[0, 0].axhline(10, color="k", lw=0.6, ls="--")
     axs[0, 0].set_ylabel(r"$S(k^*_y)$")
     axs[0, 1].set_ylabel(r"conservation width $L_s/a$ (striped frames)")
@@ -764,7 +765,7 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
         # unless a striped state raised to that torque (stage strengthen) keeps its bands: then the
         # random start had not yet formed them (a slow onset), and the torque does support stripes
         raised = sorted(ended(data, "strengthen"), key=lambda r: r["torque"])
-        above, held, lost = [], [], []
+        above, held, lost, undecided = [], [], [], False
         for phi in _phis(pos):
             st = [c.torque for c in striped_pos if c.phi == phi]
             un = [c for c in pos if c.phi == phi and not c.striped and st and c.torque > min(st)]
@@ -779,7 +780,8 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
                              + (f"; the bands formed by strain {ons}" if ons else ""))
             if open_:
                 above[-1] += "; open: no striped state raised to that torque yet"
-        v = REFUTED if (bad or lost) else (UNDECIDED if any(a.endswith(" yet") for a in above) else CONFIRMED)
+                undecided = True
+        v = REFUTED if (bad or lost) else (UNDECIDED if undecided else CONFIRMED)
         why = (f"{len(striped_pos)} of {len(pos)} positive-torque points striped; "
                f"{len(nonpos) - len(bad)} of {len(nonpos)} points with T~_A <= 0 not striped "
                f"({', '.join(f'phi {c.phi:g} T~_A {c.torque:g}' for c in nonpos)})")
