@@ -455,7 +455,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
             if not have:
                 rij, dist = pair_geometry(pos, h, hinv, full_pi, full_pj)
             pi, pj, xi_s = full_pi, full_pj, xi0  # xi0 is written at the commit only
-        elif fresh or not have or acc + 1.5 * last_bound >= near:
+        elif fresh or acc + 1.5 * last_bound >= near:  # (fresh also at the first step)
             rij_f, dist_f = pair_geometry(pos, h, hinv, full_pi, full_pj)
             m = 0
             for q in range(P):
