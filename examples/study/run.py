@@ -84,10 +84,9 @@ STAGES = {
     "phase_06": (["interactions.active_torque.torque=60,20,110", "system.phi=0.6"], []),
     "long": (["interactions.active_torque.torque=40,60,80", "system.phi=0.4"], ["run.strain=200"]),
     "long_03": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.3"], ["run.strain=300"]),
-    # the dense points with a smaller neighbour-list skin (it decides only which pairs beyond the
-    # interaction range are listed: the same dynamics to round-off, a smaller factorization pattern):
-    # CPU ms/step of the study's scene at N = 3000, T~_A 60 (benchmarks/scaling/skin.py, 2026-12-22):
-    # phi 0.7 33.4 / 31.9 / 29.3 / 28.9 at skin 0.2 / 0.1 / 0.05 / 0.03; phi 0.6 13.3 / 11.5 / 11.7 at 0.2 / 0.1 / 0.05
+    # the dense points with a smaller neighbour-list skin (the same dynamics to round-off, a smaller
+    # factorization pattern): the values simulation.default_skin now gives these scenes (measured
+    # there), kept explicit because points of these stages were run or parked with them in their scenes
     "phase_07": (["interactions.active_torque.torque=20,60,110", "system.phi=0.7"], ["run.skin=0.05"]),
     # the seeds disagree at phi 0.4, T~_A 80 (seed 1 striped at strain 200, seed 2 not at 100):
     # seed 2 to strain 200
