@@ -23,7 +23,10 @@ CPU time (time.process_time) is robust to other jobs on this shared 2-core machi
 The floor (issue 13): the linear algebra a step cannot avoid, the numeric block factorizations
 and triangular solves it performs (two per accepted step, one more per rejected prediction),
 timed alone on the matrix of the state at the end of the window; the ratio is the compiled
-step's CPU time over it.
+step's CPU time over it. The solves: the same count of the compiled step's whole solves
+(``_kernels.fused._solve_pairs``: the matrix's values as well, the lubrication and dashpot
+blocks, the springs and the residual check), timed alone on the same state; what is left of the
+step beyond them is its geometry, advance, stretches and step control.
 """
 
 from __future__ import annotations
@@ -44,6 +47,10 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from numba import njit  # noqa: E402
+
+from activesusp._kernels import fused as KF  # noqa: E402
+from activesusp._kernels.cells import pair_geometry  # noqa: E402
 from activesusp.scene import Scene  # noqa: E402
 from activesusp.solve import BlockSymbolic, DirectSolver  # noqa: E402
 
@@ -131,6 +138,48 @@ def floor(sim, reps=20):
     return statistics.median(out), sym.nnz_L, len(pi)
 
 
+@njit
+def _solves(k, pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L, delta, F, T):
+    ok = True
+    for _ in range(k):
+        ok = KF._solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L, delta, F, T)[0] and ok
+    return ok
+
+
+def solve_floor(sim, reps=20, k=10):
+    """CPU s of one whole solve of the compiled step (``_kernels.fused._solve_pairs``: the
+    lubrication and dashpot blocks added into the permuted matrix, the springs, the numeric
+    factorization, the triangular solve and the residual check) on the current state, in a
+    compiled loop of ``k`` calls (median of reps): what each of the step's two solves costs
+    before anything else a step does (geometry, advance, stretches, step control)."""
+    fp = sim.fast_path
+    ctx = sim.context()
+    law, fac = fp._law_and_factor(ctx)
+    st = sim.state
+    h = np.array(st.box.h, dtype=np.float64)
+    pi, pj = np.ascontiguousarray(ctx.pi, dtype=np.int64), np.ascontiguousarray(ctx.pj, dtype=np.int64)
+    rij, dist = pair_geometry(np.ascontiguousarray(st.pos, dtype=np.float64), h, np.linalg.inv(h), pi, pj)
+    c = fp.contact
+    k_io = st.extra[f"{c.name}.k"]
+    stretch = np.array(c.stretch(ctx), dtype=np.float64) if fp.frictional else np.zeros((pi.shape[0], 2))
+    _, F0, T0, _ = fp._parts[1]
+    L = np.zeros((2, 2))
+    L[0, 1] = float(ctx.rate)
+    radius = np.ascontiguousarray(st.radius, dtype=np.float64)
+    n = radius.shape[0]
+    delta = np.empty(3 * n)
+    Fw, Tw = np.zeros((n, 2)), np.zeros(n)
+    args = (pi, pj, rij, dist, radius, stretch, float(k_io[0]), float(k_io[1]), F0, T0, law, fac, L, delta, Fw, Tw)
+    if not _solves(1, *args):
+        raise RuntimeError("solve floor: the captured solve failed its checks")
+    out = []
+    for _ in range(reps):
+        c0 = time.process_time()
+        _solves(k, *args)
+        out.append((time.process_time() - c0) / k)
+    return statistics.median(out)
+
+
 def measure(name, rounds, before=True):
     inter, n, phi, torque, seg, target = SCENES[name]
     t0 = time.perf_counter()
@@ -164,8 +213,11 @@ def measure(name, rounds, before=True):
     if sim.uses_pair_resistance:
         f, nnzl, npairs = floor(sim)
         per_step = (2.0 + row.get("retries_per_step", 0.0)) * f
+        solves = (2.0 + row.get("retries_per_step", 0.0)) * solve_floor(sim)
         row.update(floor_ms_step=1e3 * per_step, floor_ratio=row["new_cpu_ms_step"] / (1e3 * per_step),
-                   nnz_L_blocks=nnzl, pairs=npairs)
+                   nnz_L_blocks=nnzl, pairs=npairs, solves_ms_step=1e3 * solves,
+                   solves_ratio=row["new_cpu_ms_step"] / (1e3 * solves),
+                   solves_s_strain=solves * row["new_steps_strain"])
     print(row, flush=True)
     return row
 
@@ -199,15 +251,16 @@ def main():
         w.writeheader()
         w.writerows(allrows)
     print("\n| scene | before s/strain | new s/strain | target | met | speed-up | steps/strain (before, new) | "
-          "new CPU ms/step | floor ms/step | step / floor |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "new CPU ms/step | floor ms/step | step / floor | solves ms/step | step / solves | solves x steps/strain |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         b = r.get("before_s_strain", float("nan"))
         print(f"| {r['scene']} | {b:.3g} | {r['new_s_strain']:.3g} | {r['target']:g} | "
               f"{'yes' if r['new_s_strain'] <= r['target'] else 'no'} | {b / r['new_s_strain']:.2f}x | "
               f"{r.get('before_steps_strain', float('nan')):.0f}, {r['new_steps_strain']:.0f} | "
               f"{r['new_cpu_ms_step']:.3g} | {r.get('floor_ms_step', float('nan')):.3g} | "
-              f"{r.get('floor_ratio', float('nan')):.2f} |")
+              f"{r.get('floor_ratio', float('nan')):.2f} | {r.get('solves_ms_step', float('nan')):.3g} | "
+              f"{r.get('solves_ratio', float('nan')):.2f} | {r.get('solves_s_strain', float('nan')):.3g} |")
     if exp_rows:
         ns = np.array([r["n"] for r in exp_rows], dtype=float)
         b1, _ = np.polyfit(np.log(ns), np.log([r["new_cpu_ms_step"] for r in exp_rows]), 1)
