@@ -84,6 +84,10 @@ STAGES = {
     "phase_06": (["interactions.active_torque.torque=60,20,110", "system.phi=0.6"], []),
     "long": (["interactions.active_torque.torque=40,60,80", "system.phi=0.4"], ["run.strain=200"]),
     "long_03": (["interactions.active_torque.torque=20,40,60,80", "system.phi=0.3"], ["run.strain=300"]),
+    # a second seed for the phi 0.3 width-fit points (the issue asks two per fit point; seed 1 is long_03's):
+    # the striped torques only (80 formed no bands by strain 300), at ~25-30 CPU minutes each
+    "long_03_seed2": (["interactions.active_torque.torque=20,40,60", "system.phi=0.3"], ["run.strain=300",
+                                                                                        "system.seed=2"]),
     # the dense points with a smaller neighbour-list skin (the same dynamics to round-off, a smaller
     # factorization pattern): the values simulation.default_skin now gives these scenes (measured
     # there), kept explicit because points of these stages were run or parked with them in their scenes
