@@ -103,9 +103,10 @@ STAGES = {
     # the passive reference at the phi where only active points were run: "active rotors are less in
     # contact than passive ones" and the lowering of eta need T~_A = 0 beside them
     "passive": (["interactions.active_torque.torque=0", "system.phi=0.4,0.3,0.6"], []),
-    # the T~_A 10 points at phi 0.3 and 0.4 formed bands only at strain 83-84 of 100: the same runs (same seed,
-    # the same first 100 units of strain) to strain 300, to see whether the bands last (the threshold then
-    # lies between 0 and 10 there); the longest run of a seed is the one the report uses
+    # the T~_A 10 points at phi 0.3 and 0.4 formed bands only at strain 83-84 of 100: the same scenes (seed and
+    # start; the trajectory agrees with the first run's only statistically, as the code's round-off moved) to
+    # strain 300, to see whether the bands last (the threshold then lies between 0 and 10 there); the report
+    # uses the longest run of a seed
     "threshold_long": (["interactions.active_torque.torque=10", "system.phi=0.3,0.4"], ["run.strain=300"]),
     # phi 0.6: not striped at T~_A 20, striped at 60
     "threshold_06": (["interactions.active_torque.torque=40", "system.phi=0.6"], ["run.skin=0.1"]),
