@@ -125,6 +125,42 @@ def _read_csv(p: Path) -> dict | None:
     return {k: np.array([float(r[k]) if r[k] not in ("", None) else math.nan for r in rows]) for k in rows[0]}
 
 
+def band_count_history(striped) -> str:
+    """What the striped runs' band counts did after the bands formed (a merge lowers the count
+    for good): m* (the dominant mode of S(k_y), per frame) over the first and the last tenth of
+    each run's striped frames (medians), and the smallest half-level gap in any striped frame."""
+    n = 0
+    changed = []
+    low = (math.inf, None)
+    for c in striped:
+        for p in c.runs:
+            s = p.series()
+            if s is None or "mode" not in s or "gap" not in s:
+                continue
+            w = s["striped"] > 0.5
+            if w.sum() < 10:
+                continue
+            m = s["mode"][w]
+            k = max(1, len(m) // 10)
+            first, last = float(np.median(m[:k])), float(np.median(m[-k:]))
+            n += 1
+            if first != last:
+                changed.append(f"phi {p.phi:g}, T~_A {p.torque:g}, seed {p.seed}: {first:g} -> {last:g}")
+            g = s["gap"][w]
+            if np.isfinite(g).any() and float(np.nanmin(g)) < low[0]:
+                low = (float(np.nanmin(g)), p)
+    if not n:
+        return ""
+    out = (f"; once the bands formed, the band count m* (which a merge lowers for good) is the same over the last "
+           f"tenth of the striped frames as over the first in {n - len(changed)} of {n} striped runs"
+           + (f" (changed: {'; '.join(changed)})" if changed else ""))
+    if low[1] is not None:
+        p = low[1]
+        out += (f"; the smallest gap in any striped frame is {_fmt(low[0])} a (phi {p.phi:g}, T~_A {p.torque:g}, "
+                f"seed {p.seed}, stage {p.stage})")
+    return out
+
+
 def load_points(data: Path, stages=STEADY_STAGES) -> list[Point]:
     out = []
     for stage in stages:
@@ -881,6 +917,7 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
         v = UNDECIDED
         why = (f"the smallest steady gap is {_fmt(g)} a (phi {c.phi:g}, T~_A {c.torque:g}); no point has gaps near "
                "one diameter, where the study sees bands merge: that needs the dense, strong-torque points")
+        why += band_count_history(striped_pos)
     else:
         v, why = UNDECIDED, "no steady striped point"
     out.append(("Stripes merge when the gap drops below a diameter", v, why))

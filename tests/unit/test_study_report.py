@@ -249,3 +249,22 @@ def test_a_striped_state_raised_to_an_unstriped_torque_decides_the_threshold_cla
     if raised is not None:
         assert f"to 80 {'still striped' if raised else 'not striped'} after 100 units of strain" in why
         assert "S(k*_y) 120 -> 80" in why
+
+
+def test_the_band_count_history_names_a_run_whose_count_fell_and_the_smallest_gap(report, tmp_path):
+    """A merge lowers m* for good: the first and last tenth of the striped frames (medians) are
+    compared per run; unstriped frames (before the bands formed) do not count."""
+    def with_modes(seed, modes, gaps):
+        p = _point(report, tmp_path, seed, 10.0, 0.1)
+        rows = ["strain,striped,mode,gap"] + [f"{i},0,3,nan" for i in range(5)] + [
+            f"{5 + i},1,{m},{g}" for i, (m, g) in enumerate(zip(modes, gaps))]
+        (p.path / "series.csv").write_text("\n".join(rows) + "\n")
+        return p
+
+    kept = with_modes(1, [6] * 20, [8.0] * 20)
+    merged = with_modes(2, [6] * 10 + [5] * 10, [8.0] * 19 + [1.5])
+    out = report.band_count_history(report.combine([kept]) + report.combine([merged]))
+    assert "in 1 of 2 striped runs" in out
+    assert "seed 2: 6 -> 5" in out and "seed 1:" not in out
+    assert "smallest gap in any striped frame is 1.5 a" in out and "seed 2" in out.split("smallest gap")[1]
+    assert report.band_count_history(report.combine([with_modes(3, [6] * 5, [8.0] * 5)])) == ""  # too few frames
