@@ -196,7 +196,19 @@ def summary_dict(sim, scene: Scene, status: str, error: str | None = None, start
         "seconds_per_strain": float(sim.wall_time / run_strain) if run_strain > 0 else None,
         "steps_per_strain": float(sim.steps_run / run_strain) if run_strain > 0 else None,
         "solver": type(sim.solver).__name__,
+        "step_engine": step_engine(sim),
     }
+
+
+def step_engine(sim) -> dict:
+    """Which step engine this process ran: the compiled one (:mod:`activesusp.fastpath`), with its
+    steps and the steps it handed to the generic step by reason, or the generic step with the
+    reason the compiled one does not take the scene (:func:`activesusp.fastpath.ineligible`)."""
+    fp = getattr(sim, "fast_path", None)
+    if fp is None:
+        return {"compiled": False, "why_not": getattr(sim, "fast_path_skipped", None)}
+    return {"compiled": True, "compiled_steps": int(fp.steps),
+            "handed_over": {str(k): int(v) for k, v in sorted(fp.handed_over.items())}}
 
 
 def _now() -> str:
@@ -440,6 +452,11 @@ def run_scene(scene: Scene, directory, overwrite: bool = False, progress: bool |
         stale = held.enter_context(writer_lock(d, command)) if d.is_dir() else None
         state = load_checkpoint(d / "checkpoint.npz")[0] if resume else None
         sim = scene.build_simulation(state=state)  # validates everything (state, plugins, solver) first
+        why = getattr(sim, "fast_path_skipped", None)
+        if not quiet and sim.fast_path is None and sim.neighbors is not None and why != "fast_path=False":
+            print(f"activesusp: this scene runs on the generic step, not the compiled one ({why}): the same "
+                  "trajectory to round-off, several times slower per step (docs/performance.md)",
+                  file=sys.stderr, flush=True)
         if stale is None:
             stale = held.enter_context(writer_lock(d, command))
         return _run_locked(scene, d, sim, overwrite, resume, progress, quiet, previous, changes, stale)
