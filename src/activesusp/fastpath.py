@@ -4,7 +4,10 @@
 ``stokes_drag``, ``active_torque``, one ``normal_contact`` or ``frictional_contact`` (either
 contact model: springs with lubrication damping, or the study's dashpot with
 ``damping = "relaxation_time"``) and optionally ``lubrication``, in simple shear or planar
-extension (Kraynik-Reinelt cells) at a constant rate, or without flow, as the compiled loop :func:`activesusp._kernels.fused.pc_steps`:
+extension (Kraynik-Reinelt cells), or without flow, at a constant rate and torque or under
+piecewise-constant protocols of them (``kind = "steps"``: each segment between two breakpoints
+is run with its values, and the step that lands on a breakpoint is the generic step's), as the
+compiled loop :func:`activesusp._kernels.fused.pc_steps`:
 
 * without pair resistance (the paper's contact-only ablation, excluded volume only) the
   solve is the diagonal one of the drag;
@@ -17,8 +20,9 @@ The arithmetic is that of the generic step (``activesusp.stepper``: the same ker
 same order, the same step policy of :mod:`activesusp._kernels.policy`; rejected predictions
 are retried in the loop as the generic step does). A neighbour-list rebuild ends a compiled
 call and the next call rebuilds the list by the generic step's rule (no generic step is
-needed); every other exceptional step (a Lees-Edwards or Kraynik-Reinelt reduction, the shortened last step, a
-predictor rejected 16 times, a failure, a failed solve) is left to the generic step, which
+needed); every other exceptional step (a Lees-Edwards or Kraynik-Reinelt reduction, the shortened last step, the
+landing on a protocol breakpoint, a predictor rejected 16 times, a failure, a failed solve) is left to the generic
+step, which
 handles and diagnoses it; so the trajectory agrees with the generic path to round-off
 (``tests/kernels/test_fused.py``) and every error message is the same.
 
@@ -63,8 +67,9 @@ def ineligible(sim) -> str | None:
         return "the fused step is the predictor-corrector's (run.integrator = 'pc')"
     if type(sim.flow) not in flows:
         return f"flow '{sim.flow.name}' (simple shear, planar extension or no flow only)"
-    if sim.protocols:
-        return "a protocol changes the rate or the torque"
+    ramps = [name for name, p in sim.protocols if p.kind != "steps"]
+    if ramps:
+        return f"a ramp protocol changes {', '.join(ramps)} at every step (piecewise-constant steps only)"
     if not isinstance(sim.solver, (DiagonalSolver, DirectSolver)):
         return "the solve is iterative (CGSolver)"
     if sim.neighbors is None:
@@ -121,7 +126,7 @@ class FusedContactSteps:
 
     def _constant_parts(self, ctx):
         """One-body resistance (N, 3) and right-hand side (F0, T0) of the non-contact
-        interactions (constant: no protocols); None if a block is not diagonal."""
+        interactions (constant between protocol breakpoints); None if a block is not diagonal."""
         sim = self.sim
         n = ctx.n
         diag = np.zeros((n, 3, 3))
@@ -174,6 +179,17 @@ class FusedContactSteps:
                         float(getattr(self.sim.solver, "REUSE_RTOL", 0.0)))
         return law, self._factor[1]
 
+    def _next_breakpoints(self, st) -> tuple[float, float]:
+        """The nearest breakpoint ahead of the protocols of strain and of time (inf: none), as
+        Stepper._next_breakpoint finds them."""
+        bp = {"strain": math.inf, "time": math.inf}
+        for _, p in self.sim.protocols:
+            x = st.strain if p.of == "strain" else st.time
+            ahead = [b for b in p.breakpoints() if b > x]
+            if ahead:
+                bp[p.of] = min(bp[p.of], ahead[0])
+        return bp["strain"], bp["time"]
+
     def _reuse_limit(self, sym) -> int:
         """The predictor's CG iterations with the start's factor on this pattern, as the generic
         step's solver would allow them (DirectSolver.reuse_limit); 0: factor."""
@@ -197,9 +213,14 @@ class FusedContactSteps:
             self._hand_over("neighbour list rebuild")
             return 0, K.STOP_GENERIC
         st = sim.state
-        if self._parts is None or self._parts[0] is not st.radius:
-            # constant without protocols (and for fixed radii): computed once
-            self._parts = (st.radius, self._constant_parts(ctx))
+        # the protocols' values from this clock on (piecewise constant up to the next breakpoint)
+        values = tuple(float(p(st.strain, st.time)) for _, p in sim.protocols)
+        if sim.protocols and ctx.rate == 0.0 and not self.quiescent:
+            self._hand_over("zero rate in a protocol")
+            return 0, K.STOP_GENERIC
+        if self._parts is None or self._parts[0] is not st.radius or self._parts[2] != values:
+            # constant between protocol breakpoints (and for fixed radii): computed once per segment
+            self._parts = (st.radius, self._constant_parts(ctx), values)
         parts = self._parts[1]
         if parts is None:
             self._hand_over("one-body part not diagonal or not finite")
@@ -240,7 +261,7 @@ class FusedContactSteps:
             K.StepControl(float(integ.dt or 0.0), float(integ.max_displacement), float(integ.dt_min),
                           float(integ.dt_max), float(sim.max_overlap), bool(integ.slip_bound)),
             K.Clock(clock, step, float(strain_target), float(time_target), float(clock_due), self.quiescent,
-                    int(max_steps)),
+                    int(max_steps), *self._next_breakpoints(st)),
             K.Report(prev_pos, prev_h, prev_clock, out, out_f), law, fac)
         done, stop = int(out[0]), int(out[1])
         self.chunk_max_overlap = float(out_f[0]) if done else 0.0

@@ -130,7 +130,7 @@ class Simulation:
     max_overlap : hard bound on any overlap relative to the smaller radius; beyond it the
         run stops with a diagnostic (default 0.1)
     fast_path : take the fused compiled step where the scene allows it (drag, active torque,
-        one contact law, lubrication, simple shear, planar extension or no flow, no protocols: see
+        one contact law, lubrication, simple shear, planar extension or no flow, no ramp protocol: see
         :mod:`activesusp.fastpath`; the same trajectory to round-off). ``fast_path_skipped``
         says why a scene does not take it.
 

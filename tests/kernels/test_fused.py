@@ -288,8 +288,8 @@ def test_gap_monitor_sees_the_fused_steps():
     ({"system": {"n": 60, "phi": 0.5, "seed": 3, "radii": [1.0, 1.4]},
       "interactions": {"stokes_drag": {}, "frictional_contact": {"stiffness_scaling": "mean_radius"}}}, "mean radius"),
     ({"run": {"strain": 1.0, "integrator": "euler"}}, "predictor-corrector"),
-    ({"flow": {"kind": "simple_shear", "rate": {"of": "strain", "kind": "steps", "at": [0, 1], "values": [1.0, -1.0]}}},
-     "protocol"),
+    ({"flow": {"kind": "simple_shear", "rate": {"of": "strain", "kind": "ramp", "at": [0, 1], "values": [1.0, -1.0]}}},
+     "ramp protocol"),
 ])
 def test_scenes_that_keep_the_generic_step(change, reason):
     d = {"system": {"n": 60, "phi": 0.5, "seed": 3}, "flow": {"kind": "simple_shear", "rate": 1.0},
@@ -299,6 +299,39 @@ def test_scenes_that_keep_the_generic_step(change, reason):
     sim = Scene.from_dict(d).build_simulation()
     assert sim.fast_path is None
     assert reason in sim.fast_path_skipped
+
+
+PROTOCOLS = {
+    # the study's switch: a strong torque weakened at a strain (MODEL.md section 3)
+    "torque steps of strain": ({"active_torque": {"torque": {"of": "strain", "kind": "steps", "at": [0, 0.04, 0.09],
+                                                             "values": [60.0, 10.0, -20.0]}}}, None, 2),
+    # the rate reversed at a time: the relative torque follows the rate
+    "rate steps of time, reversed": ({}, {"of": "time", "kind": "steps", "at": [0, 0.05], "values": [1.0, -0.5]}, 1),
+}
+
+
+@pytest.mark.parametrize("lubricated", [False, pytest.param(True, marks=slow_without_jit)])
+@pytest.mark.parametrize("case", list(PROTOCOLS))
+def test_piecewise_constant_protocols_stay_compiled_and_land_on_their_breakpoints(case, lubricated):
+    """Between two breakpoints a steps protocol is constant: the compiled loop runs with its
+    values and hands the step that lands on a breakpoint to the generic step (which sets the
+    clock on it exactly); the trajectory is the generic path's to round-off."""
+    inter, rate, crossed = PROTOCOLS[case]
+    data = {"system": {"n": 80, "phi": 0.5, "seed": 3},
+            "flow": {"kind": "simple_shear", "rate": rate if rate is not None else 1.0},
+            "interactions": {"stokes_drag": {}, **({"lubrication": {}} if lubricated else {}),
+                             "frictional_contact": {"mu": 1.0, **(STUDY if lubricated else {})},
+                             "active_torque": {"torque": 20.0}, **inter},
+            "run": {"strain": 1.0}}
+    a, b = pair(Scene.from_dict(data))
+    a.run(strain=0.12)
+    b.run(strain=0.12)
+    assert_same_state(a, b, "frictional_contact")
+    assert a.fast_path.handed_over.get("protocol breakpoint") == crossed, a.fast_path.handed_over
+    assert a.fast_path.steps >= 0.8 * a.state.step, a.fast_path.handed_over
+    # the run did cross them: the values at the end are the last segment's
+    for _, p in a.protocols:
+        assert p(a.state.strain, a.state.time) == p.values[-1]
 
 
 def test_fast_path_off_by_argument():

@@ -29,9 +29,9 @@ def test_a_compiled_run_counts_its_steps_and_every_hand_over(tmp_path, capsys):
 
 
 def test_a_scene_the_compiled_step_cannot_take_names_why_in_the_summary_and_before_it_runs(tmp_path, capsys):
-    protocol = {"of": "strain", "kind": "steps", "at": [0, 0.05], "values": [20, 10]}
+    protocol = {"of": "strain", "kind": "ramp", "at": [0, 0.05], "values": [20, 10]}
     run_scene(_scene(protocol), tmp_path / "b", quiet=False)
     eng = json.loads((tmp_path / "b" / "summary.json").read_text())["step_engine"]
-    assert eng == {"compiled": False, "why_not": "a protocol changes the rate or the torque"}
+    assert eng["compiled"] is False and "ramp protocol" in eng["why_not"]
     err = capsys.readouterr().err
-    assert "runs on the generic step" in err and "a protocol changes the rate or the torque" in err
+    assert "runs on the generic step" in err and eng["why_not"] in err

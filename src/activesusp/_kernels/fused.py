@@ -1,10 +1,11 @@
 """The compiled step: many predictor-corrector steps in one call.
 
 A scene whose one-body resistance is the Stokes drag (``stokes_drag``), whose constant
-right-hand side is the one-body part (``active_torque`` without a protocol), with one contact
+right-hand side is the one-body part (``active_torque``; constant within a call: a
+piecewise-constant protocol's segment), with one contact
 law (``normal_contact`` / ``frictional_contact``: springs, with either no dashpot or the
 study's dashpot) and optionally ``lubrication``, in simple shear or planar extension
-(Kraynik-Reinelt cells, ``OneBody.extension``) at a constant rate, or without flow. Without pair resistance the solve is diagonal (the contact-only scenes); with it
+(Kraynik-Reinelt cells, ``OneBody.extension``) at a rate constant within the call, or without flow. Without pair resistance the solve is diagonal (the contact-only scenes); with it
 (``PairLaw.on``: lubrication or the study's dashpot) it is the block LDL^T of
 :mod:`activesusp._kernels.blockldl` on the listed pairs. The generic :meth:`Simulation.step`
 spends most of its time in Python around its numba kernels (issues 6 and 13,
@@ -43,7 +44,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from .policy import (MAX_ATTEMPTS, TILT_LIMIT, adaptive_dt, list_stale, prediction_accepted, reached,
+from .policy import (MAX_ATTEMPTS, TILT_LIMIT, adaptive_dt, lands_on, list_stale, prediction_accepted, reached,
                      remaining_time, retry_dt, shortens)
 from .cells import norm2 as _norm2
 from .cells import pair_geometry, reduced_basis, wrapped_displacement2
@@ -60,7 +61,8 @@ GENERIC_REASONS = {0: "", 1: "box too small for the pair range", 2: "neighbour l
                    4: "non-finite speed", 5: "step under dt_min", 6: "shortened last step", 7: "Lees-Edwards reduction",
                    8: "predicted overlap beyond the hard bound", 9: "non-finite predicted velocities or a failed solve",
                    10: "predictor rejected 16 times", 11: "overlap beyond the hard bound",
-                   12: "a pair moved more than the near-pair margin", 13: "Kraynik-Reinelt reduction"}
+                   12: "a pair moved more than the near-pair margin", 13: "Kraynik-Reinelt reduction",
+                   14: "protocol breakpoint"}
 #: the Hencky strain period of the Kraynik-Reinelt cell (flows.planar_extension.PERIOD)
 KR_PERIOD = math.log((3.0 + math.sqrt(5.0)) / 2.0)
 
@@ -306,7 +308,7 @@ def _displacement_since(pos, h, s0_list):
 #: the particles and the cell, updated in place: pos (N, 2) wrapped, image (N, 2) int64, angle
 #: (N,), vel (N, 2), omega (N,), delta (3N,) the mean velocities of the last step, h (2, 2)
 Particles = namedtuple("Particles", "pos image angle vel omega delta h")
-#: the one-body part (constant without protocols): radius (N,), F0 (N, 2) / T0 (N,) the
+#: the one-body part (constant within a call: between protocol breakpoints): radius (N,), F0 (N, 2) / T0 (N,) the
 #: right-hand side, drag (N, 3) the diagonal resistance, rate, extension (the flow: planar
 #: extension L = diag(rate, -rate) with Kraynik-Reinelt cells, else simple shear L_xy = rate)
 OneBody = namedtuple("OneBody", "radius F0 T0 drag rate extension")
@@ -319,8 +321,10 @@ ListReference = namedtuple("ListReference", "s0 h0inv r_list skin")
 #: the step control: dt_fixed (> 0: a fixed step, 0: adaptive), max_displacement, dt_min,
 #: dt_max, max_overlap (the hard bound)
 StepControl = namedtuple("StepControl", "dt_fixed max_displacement dt_min dt_max max_overlap slip_bound")
-#: the clock (in place: clock (time, strain, dt of the last step), step (1,)) and the stops
-Clock = namedtuple("Clock", "clock step strain_target time_target clock_due quiescent max_steps")
+#: the clock (in place: clock (time, strain, dt of the last step), step (1,)) and the stops;
+#: bp_strain / bp_time: the next breakpoint of a piecewise-constant protocol of strain / time
+#: (inf: none), on which the generic step lands (Stepper._choose_dt)
+Clock = namedtuple("Clock", "clock step strain_target time_target clock_due quiescent max_steps bp_strain bp_time")
 #: what the loop reports: the start of the last step (prev_pos, prev_h, prev_clock), out_i,
 #: out_f (below)
 Report = namedtuple("Report", "prev_pos prev_h prev_clock out_i out_f")
@@ -357,7 +361,8 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
     h0inv_list, r_list = cutoff + skin, skin), the step control (dt_fixed > 0: a fixed step,
     0: adaptive), the hard overlap bound.
     Stops: strain_target / time_target (inf: none), clock_due (the output clock, strain, or
-    time when ``quiescent``, at which an observer is due). prev_pos / prev_h / prev_clock
+    time when ``quiescent``, at which an observer is due), and before a step that would land on
+    the protocol breakpoint bp_strain / bp_time (inf: none; the generic step takes it). prev_pos / prev_h / prev_clock
     receive the start of the last step (its geometry, for the observers' context). out_i =
     (steps done, kind of the last stop, why the generic step is needed: GENERIC_REASONS);
     out_f[0] = the largest overlap (relative to the smaller radius) at the end of any step
@@ -371,7 +376,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
     s0_list, h0inv_list, r_list, skin = reference
     dt_fixed, max_displacement, dt_min, dt_max, max_overlap, slip_bound = control
     slip = frictional and slip_bound  # whether the step resolves the contacts' slip (IntegratorSpec)
-    clock_io, step_io, strain_target, time_target, clock_due, quiescent, max_steps = clock
+    clock_io, step_io, strain_target, time_target, clock_due, quiescent, max_steps, bp_strain, bp_time = clock
     prev_pos, prev_h, prev_clock, out_i, out_f = report
     n = pos.shape[0]
     L = np.zeros((2, 2))
@@ -494,6 +499,13 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
         if math.isfinite(rem) and shortens(rem, dt):
             stop = STOP_GENERIC  # the shortened last step
             out_i[2] = 6
+            break
+        # a step that would reach or cross a protocol breakpoint lands on it: the generic step's
+        # (the protocol values are constant up to it, the chunk's one-body part is theirs)
+        bp = remaining_time(bp_strain, strain, speed_rate, bp_time, t)
+        if math.isfinite(bp) and lands_on(bp, dt):
+            stop = STOP_GENERIC
+            out_i[2] = 14
             break
         # --- predictor, with the step rejection of Stepper._predict_accepted ---------------
         # (a predicted overlap beyond the hard bound halves dt; a predicted speed that the
