@@ -110,6 +110,9 @@ STAGES = {
     "threshold_long": (["interactions.active_torque.torque=10", "system.phi=0.3,0.4"], ["run.strain=300"]),
     # phi 0.6: not striped at T~_A 20, striped at 60
     "threshold_06": (["interactions.active_torque.torque=40", "system.phi=0.6"], ["run.skin=0.1"]),
+    # phi 0.6, T~_A 40 formed bands only at strain 82 of 100 as well: the same scene to strain 300
+    "threshold_06_long": (["interactions.active_torque.torque=40", "system.phi=0.6"], ["run.skin=0.1",
+                                                                                      "run.strain=300"]),
     # the mirror check: the relative torque at -gammadot is the mirror image of the same point at +gammadot
     "reverse": (["interactions.active_torque.torque=20,60", "system.phi=0.5"], ["flow.rate=-1"]),
     # protocols from a finished point's final state (system.initial = its run directory)
