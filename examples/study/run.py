@@ -104,9 +104,9 @@ STAGES = {
     # contact than passive ones" and the lowering of eta need T~_A = 0 beside them
     "passive": (["interactions.active_torque.torque=0", "system.phi=0.4,0.3,0.6"], []),
     # the T~_A 10 points at phi 0.3 and 0.4 formed bands only at strain 83-84 of 100: the same scenes (seed and
-    # start; the trajectory agrees with the first run's only statistically, as the code's round-off moved) to
-    # strain 300, to see whether the bands last (the threshold then lies between 0 and 10 there); the report
-    # uses the longest run of a seed
+    # start) to strain 300, to see whether the bands last (the threshold then lies between 0 and 10 there). The
+    # first 100 units repeat the first run (phi 0.3: its logged rheology to every printed digit), so the report
+    # takes the longer run of the seed
     "threshold_long": (["interactions.active_torque.torque=10", "system.phi=0.3,0.4"], ["run.strain=300"]),
     # phi 0.6: not striped at T~_A 20, striped at 60
     "threshold_06": (["interactions.active_torque.torque=40", "system.phi=0.6"], ["run.skin=0.1"]),
