@@ -69,7 +69,7 @@ def quantization_error(width: float, m: float) -> float:
 
 
 STEADY_STAGES = ("width_fit", "width_more", "width_seed2", "width_seed3", "signs", "signs_more", "phase_06", "phase_07",
-                 "long", "long_03", "long_03_seed2", "long_seed2", "signs_06", "threshold", "threshold_long", "threshold_06", "threshold_06_long", "passive", "reverse",
+                 "long", "long_03", "long_03_seed2", "long_seed2", "signs_06", "threshold", "threshold_long", "threshold_low", "threshold_long_05", "threshold_06", "threshold_06_long", "passive", "reverse",
                  "extension")
 
 

@@ -108,6 +108,9 @@ STAGES = {
     # first 100 units repeat the first run (phi 0.3: its logged rheology to every printed digit), so the report
     # takes the longer run of the seed
     "threshold_long": (["interactions.active_torque.torque=10", "system.phi=0.3,0.4"], ["run.strain=300"]),
+    # both formed bands that lasted (strain 300): below 10 at phi 0.3 and 0.4, and 10 at phi 0.5 to strain 300
+    "threshold_low": (["interactions.active_torque.torque=5", "system.phi=0.3,0.4"], ["run.strain=300"]),
+    "threshold_long_05": (["interactions.active_torque.torque=10", "system.phi=0.5"], ["run.strain=300"]),
     # phi 0.6: not striped at T~_A 20, striped at 60
     "threshold_06": (["interactions.active_torque.torque=40", "system.phi=0.6"], ["run.skin=0.1"]),
     # phi 0.6, T~_A 40 formed bands only at strain 82 of 100 as well: the same scene to strain 300
