@@ -180,14 +180,13 @@ class FusedContactSteps:
         return law, self._factor[1]
 
     def _next_breakpoints(self, st) -> tuple[float, float]:
-        """The nearest breakpoint ahead of the protocols of strain and of time (inf: none), as
-        Stepper._next_breakpoint finds them."""
+        """The nearest breakpoint ahead of the protocols of strain and of time (inf: none:
+        :meth:`Protocol.next_breakpoint`, as Stepper._next_breakpoint takes them)."""
         bp = {"strain": math.inf, "time": math.inf}
         for _, p in self.sim.protocols:
-            x = st.strain if p.of == "strain" else st.time
-            ahead = [b for b in p.breakpoints() if b > x]
-            if ahead:
-                bp[p.of] = min(bp[p.of], ahead[0])
+            b = p.next_breakpoint(st.strain, st.time)
+            if b is not None:
+                bp[p.of] = min(bp[p.of], b)
         return bp["strain"], bp["time"]
 
     def _reuse_limit(self, sym) -> int:

@@ -62,6 +62,12 @@ class Protocol:
         """The strains (or times) at which the value changes discontinuously."""
         return self.at[1:] if self.kind == "steps" else ()
 
+    def next_breakpoint(self, strain: float, time: float) -> float | None:
+        """The first breakpoint strictly ahead of this protocol's clock (``strain`` or
+        ``time``), None if none is left."""
+        x = strain if self.of == "strain" else time
+        return next((b for b in self.breakpoints() if b > x), None)
+
     def to_toml(self) -> Any:
         if self.is_constant:
             return self.values[0]

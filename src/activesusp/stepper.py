@@ -86,18 +86,17 @@ class Stepper:
         best = None
         speed = abs(ctx.rate)
         for _, p in self.sim._protocols:
-            x = ctx.strain if p.of == "strain" else ctx.time
-            ahead = [b for b in p.breakpoints() if b > x]
-            if not ahead:
+            b = p.next_breakpoint(ctx.strain, ctx.time)
+            if b is None:
                 continue
             if p.of == "strain":
                 if speed == 0.0:
                     continue
-                dt = (ahead[0] - x) / speed
+                dt = (b - ctx.strain) / speed
             else:
-                dt = ahead[0] - x
+                dt = b - ctx.time
             if best is None or dt < best[0]:
-                best = (dt, p.of, ahead[0])
+                best = (dt, p.of, b)
         return best
 
     def _advance_positions(self, st: State, delta: np.ndarray, dt: float, rate: float, landing=None) -> State:
