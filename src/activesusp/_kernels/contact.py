@@ -315,31 +315,38 @@ def advance_stretch(pi, pj, rij_old, dist_old, rij_new, dist_new, radius, stretc
         j = pj[p]
         ai = radius[i]
         aj = radius[j]
-        h_new = dist_new[p] - ai - aj
-        h_old = dist_old[p] - ai - aj
-        if h_new >= 0.0 or h_old >= 0.0:
-            stretch_out[p, 0] = 0.0
-            stretch_out[p, 1] = 0.0
-            continue
-        rx = rij_old[p, 0]
-        ry = rij_old[p, 1]
-        nox = rx / dist_old[p]
-        noy = ry / dist_old[p]
+        d_new = dist_new[p]
+        stretch_out[p, 0], stretch_out[p, 1] = _advanced(
+            i, j, ai, aj, rij_old[p, 0], rij_old[p, 1], dist_old[p], dist_old[p] - ai - aj, d_new - ai - aj,
+            rij_new[p, 0] / d_new, rij_new[p, 1] / d_new, stretch[p, 0], stretch[p, 1], delta, L, dt, kn, kt,
+            coulomb, mu, True)
+
+
+@njit(cache=True)
+def _advanced(i, j, ai, aj, rx, ry, d_old, h_old, h_new, nnx, nny, sx, sy, delta, L, dt, kn, kt, coulomb, mu, slip):
+    """One pair of :func:`advance_stretch`: the stretch ``(sx, sy)`` at the old geometry
+    (``rx, ry, d_old``; gap ``h_old``) advanced to the new one (gap ``h_new``, normal
+    ``nnx, nny``). ``slip`` False: the slip integral is left out (a step of ``dt = 0``, the
+    rotation alone: ``xi + u_t dt`` is ``xi`` for any finite ``u_t``, up to the sign of a zero)."""
+    if h_new >= 0.0 or h_old >= 0.0:
+        return 0.0, 0.0
+    nox = rx / d_old
+    noy = ry / d_old
+    xx = sx
+    xy = sy
+    if slip:
         _, ut = _slip_velocity(i, j, rx, ry, nox, noy, ai, aj, delta, L)
-        xx = stretch[p, 0] - ut * noy * dt
-        xy = stretch[p, 1] + ut * nox * dt
-        nnx = rij_new[p, 0] / dist_new[p]
-        nny = rij_new[p, 1] / dist_new[p]
-        # t_new . (R xi') = (R t_old) . (R xi') = t_old . xi'
-        tang = -noy * xx + nox * xy
-        mag = math.sqrt(xx * xx + xy * xy)
-        if tang == 0.0:
-            mag = 0.0
-        if coulomb and kt > 0.0:
-            mag = min(mag, -mu * kn * h_new / kt)
-        sgn = 1.0 if tang > 0.0 else -1.0
-        stretch_out[p, 0] = -sgn * mag * nny
-        stretch_out[p, 1] = sgn * mag * nnx
+        xx = sx - ut * noy * dt
+        xy = sy + ut * nox * dt
+    # t_new . (R xi') = (R t_old) . (R xi') = t_old . xi'
+    tang = -noy * xx + nox * xy
+    mag = math.sqrt(xx * xx + xy * xy)
+    if tang == 0.0:
+        mag = 0.0
+    if coulomb and kt > 0.0:
+        mag = min(mag, -mu * kn * h_new / kt)
+    sgn = 1.0 if tang > 0.0 else -1.0
+    return -sgn * mag * nny, sgn * mag * nnx
 
 
 @njit(cache=True)
@@ -357,32 +364,45 @@ def heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi0, x
     geometry takes the mean-velocity update; with a finite mu the Coulomb cap is applied at
     the new geometry. L and L_p: the velocity gradient at the start and at the predicted
     state. Returns the new stretch (P, 2)."""
+    # One pass over the pairs (the four passes of advance_stretch it stands for, pair by pair:
+    # the start stretch rotated, the Euler step from the prediction, the mean-velocity update
+    # of a pair open at the prediction only, the Coulomb cap at the new geometry)
     P = pi.shape[0]
-    rot0 = np.empty((P, 2))
-    advance_stretch(pi, pj, rij, dist, rij_n, dist_n, radius, xi0, delta, L, 0.0, kn, kt, np.inf, rot0)
-    eul = np.empty((P, 2))
-    advance_stretch(pi, pj, rij_p, dist_p, rij_n, dist_n, radius, xi_p, delta_p, L_p, dt, kn, kt, mu, eul)
+    coulomb = math.isfinite(mu)
     new = np.empty((P, 2))
+    dm = np.empty(6)  # the mean velocities of one pair (the mean-velocity branch)
     for p in range(P):
-        new[p, 0] = 0.5 * (rot0[p, 0] + eul[p, 0])
-        new[p, 1] = 0.5 * (rot0[p, 1] + eul[p, 1])
-    odd = False
-    for p in range(P):
-        lo = radius[pi[p]] + radius[pj[p]]
+        i = pi[p]
+        j = pj[p]
+        ai = radius[i]
+        aj = radius[j]
+        dn = dist_n[p]
+        h_n = dn - ai - aj
+        if h_n >= 0.0:
+            new[p, 0] = 0.0
+            new[p, 1] = 0.0
+            continue
+        nnx = rij_n[p, 0] / dn
+        nny = rij_n[p, 1] / dn
+        lo = ai + aj
         if dist[p] - lo < 0.0 and dist_p[p] - lo >= 0.0 and dist_n[p] - lo < 0.0:
-            odd = True
-            break
-    if odd:
-        dmean = 0.5 * (delta + delta_p)
-        mean = np.empty((P, 2))
-        advance_stretch(pi, pj, rij, dist, rij_n, dist_n, radius, xi0, dmean, L, dt, kn, kt, mu, mean)
-        for p in range(P):
-            lo = radius[pi[p]] + radius[pj[p]]
-            if dist[p] - lo < 0.0 and dist_p[p] - lo >= 0.0 and dist_n[p] - lo < 0.0:
-                new[p, 0] = mean[p, 0]
-                new[p, 1] = mean[p, 1]
-    if math.isfinite(mu):
-        advance_stretch(pi, pj, rij_n, dist_n, rij_n, dist_n, radius, new.copy(), delta, L, 0.0, kn, kt, mu, new)
+            for c in range(3):
+                dm[c] = 0.5 * (delta[3 * i + c] + delta_p[3 * i + c])
+                dm[3 + c] = 0.5 * (delta[3 * j + c] + delta_p[3 * j + c])
+            sx, sy = _advanced(0, 1, ai, aj, rij[p, 0], rij[p, 1], dist[p], dist[p] - ai - aj, h_n, nnx, nny,
+                               xi0[p, 0], xi0[p, 1], dm, L, dt, kn, kt, coulomb, mu, True)
+        else:
+            r0x, r0y = _advanced(i, j, ai, aj, rij[p, 0], rij[p, 1], dist[p], dist[p] - ai - aj, h_n, nnx, nny,
+                                 xi0[p, 0], xi0[p, 1], delta, L, 0.0, kn, kt, False, mu, False)
+            ex, ey = _advanced(i, j, ai, aj, rij_p[p, 0], rij_p[p, 1], dist_p[p], dist_p[p] - ai - aj, h_n, nnx,
+                               nny, xi_p[p, 0], xi_p[p, 1], delta_p, L_p, dt, kn, kt, coulomb, mu, True)
+            sx = 0.5 * (r0x + ex)
+            sy = 0.5 * (r0y + ey)
+        if coulomb:
+            sx, sy = _advanced(i, j, ai, aj, rij_n[p, 0], rij_n[p, 1], dn, h_n, h_n, nnx, nny, sx, sy, delta, L,
+                               0.0, kn, kt, True, mu, False)
+        new[p, 0] = sx
+        new[p, 1] = sy
     return new
 
 
