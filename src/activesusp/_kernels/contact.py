@@ -177,8 +177,9 @@ def contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, fn_out, ft
     Arguments: pi, pj (P,) int particle indices; rij (P, 2) = x_j - x_i (minimum image);
     dist (P,) = |rij|; radius (N,); stretch (P, 2) the tangential stretch xi (length);
     kn, kt spring constants (force per length); F (N, 2), T (N,) accumulated in place;
-    fn_out (P,), ft_out (P, 2) overwritten.
+    fn_out (P,), ft_out (P, 2) overwritten (of length 0: not written, the sums alone).
     """
+    store = fn_out.shape[0] > 0
     for p in range(pi.shape[0]):
         i = pi[p]
         j = pj[p]
@@ -187,9 +188,10 @@ def contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, fn_out, ft
         d = dist[p]
         h = d - ai - aj
         if h >= 0.0:
-            fn_out[p] = 0.0
-            ft_out[p, 0] = 0.0
-            ft_out[p, 1] = 0.0
+            if store:
+                fn_out[p] = 0.0
+                ft_out[p, 0] = 0.0
+                ft_out[p, 1] = 0.0
             continue
         nx = rij[p, 0] / d
         ny = rij[p, 1] / d
@@ -206,9 +208,10 @@ def contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, fn_out, ft
         tq = nx * fty - ny * ftx
         T[i] += ai * tq
         T[j] += aj * tq
-        fn_out[p] = fn
-        ft_out[p, 0] = ftx
-        ft_out[p, 1] = fty
+        if store:
+            fn_out[p] = fn
+            ft_out[p, 0] = ftx
+            ft_out[p, 1] = fty
 
 
 @njit(cache=True)
@@ -549,11 +552,20 @@ def align_stretch(keys, hist, pi, pj, n, out):
 @njit(cache=True)
 def max_slip_speed(pi, pj, rij, dist, radius, delta, L):
     """Largest |u_t| (tangential slip speed of the contact points) over pairs in contact."""
-    _, ut, _ = contact_slips(pi, pj, rij, dist, radius, delta, L)
     m = 0.0
-    for p in range(ut.shape[0]):
-        if abs(ut[p]) > m:
-            m = abs(ut[p])
+    for p in range(pi.shape[0]):  # contact_slips' pairs, without its three (P,) arrays
+        i = pi[p]
+        j = pj[p]
+        ai = radius[i]
+        aj = radius[j]
+        d = dist[p]
+        if d - ai - aj >= 0.0:
+            continue
+        rx = rij[p, 0]
+        ry = rij[p, 1]
+        _, ut = _slip_velocity(i, j, rx, ry, rx / d, ry / d, ai, aj, delta, L)
+        if abs(ut) > m:
+            m = abs(ut)
     return m
 
 

@@ -112,9 +112,7 @@ def _solve(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, delta, F, T
     ``T`` (N,) are zeroed work arrays (left zeroed). Returns (every value finite, the
     largest |Delta_U|)."""
     n = radius.shape[0]
-    fn = np.empty(pi.shape[0])
-    ft = np.empty((pi.shape[0], 2))
-    contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, fn, ft)
+    contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, np.empty(0), np.empty((0, 2)))
     ok = True
     m = 0.0
     for k in range(n):
@@ -161,9 +159,7 @@ def _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L
         ct = 6.0 * kt * law.t_t if law.t_t > 0.0 else law.ct0
         jo_dashpot_assembled(pi, pj, rij, dist, radius, cn, ct, L, fac.pinv, fac.pslot, fac.pflip, fac.Adiag, fac.Ax,
                              F, T)
-    fn = np.empty(P)
-    ft = np.empty((P, 2))
-    contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, fn, ft, law.scaled)
+    contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, np.empty(0), np.empty((0, 2)), law.scaled)
     b = fac.b
     bn = 0.0
     for k in range(n):
