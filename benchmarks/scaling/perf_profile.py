@@ -56,17 +56,19 @@ def write_map(dispatcher, path):
 
 
 def short(symbol):
-    """``activesusp._kernels.contact.heun_stretch`` from a numba-mangled name."""
-    m = re.match(r"_ZN((?:\d+\w+?)+?)B\d", symbol)
-    if not m:
+    """``activesusp._kernels.contact.heun_stretch`` from a numba-mangled name (Itanium-style
+    nested name: ``_ZN`` then length-prefixed parts); other symbols as they are."""
+    if not symbol.startswith("_ZN"):
         return symbol
-    parts, s = [], m.group(1)
-    while s:
-        k = re.match(r"(\d+)", s)
-        ln = int(k.group(1))
-        parts.append(s[len(k.group(1)):len(k.group(1)) + ln])
-        s = s[len(k.group(1)) + ln:]
-    return ".".join(parts)
+    parts, k = [], 3
+    while k < len(symbol) and symbol[k].isdigit():
+        e = k
+        while e < len(symbol) and symbol[e].isdigit():
+            e += 1
+        ln = int(symbol[k:e])
+        parts.append(symbol[e:e + ln])
+        k = e + ln
+    return ".".join(parts) or symbol
 
 
 def main(argv=None):
