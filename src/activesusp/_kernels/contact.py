@@ -312,25 +312,33 @@ def advance_stretch(pi, pj, rij_old, dist_old, rij_new, dist_new, radius, stretc
     velocities; L (2, 2); dt the step; kn, kt, mu; stretch_out (P, 2) overwritten (may be
     the same array as ``stretch``).
     """
-    coulomb = math.isfinite(mu)
+    capped = math.isfinite(mu) and kt > 0.0
     for p in range(pi.shape[0]):
         i = pi[p]
         j = pj[p]
         ai = radius[i]
         aj = radius[j]
         d_new = dist_new[p]
+        h_new = d_new - ai - aj
+        h_old = dist_old[p] - ai - aj
+        if h_new >= 0.0 or h_old >= 0.0:
+            stretch_out[p, 0] = 0.0
+            stretch_out[p, 1] = 0.0
+            continue
+        cap = -mu * kn * h_new / kt if capped else 0.0
         stretch_out[p, 0], stretch_out[p, 1] = _advanced(
-            i, j, ai, aj, rij_old[p, 0], rij_old[p, 1], dist_old[p], dist_old[p] - ai - aj, d_new - ai - aj,
-            rij_new[p, 0] / d_new, rij_new[p, 1] / d_new, stretch[p, 0], stretch[p, 1], delta, L, dt, kn, kt,
-            coulomb, mu, True)
+            i, j, ai, aj, rij_old[p, 0], rij_old[p, 1], dist_old[p], h_old, h_new, rij_new[p, 0] / d_new,
+            rij_new[p, 1] / d_new, stretch[p, 0], stretch[p, 1], delta, L, dt, capped, cap, True)
 
 
 @njit(cache=True)
-def _advanced(i, j, ai, aj, rx, ry, d_old, h_old, h_new, nnx, nny, sx, sy, delta, L, dt, kn, kt, coulomb, mu, slip):
+def _advanced(i, j, ai, aj, rx, ry, d_old, h_old, h_new, nnx, nny, sx, sy, delta, L, dt, capped, cap, slip):
     """One pair of :func:`advance_stretch`: the stretch ``(sx, sy)`` at the old geometry
     (``rx, ry, d_old``; gap ``h_old``) advanced to the new one (gap ``h_new``, normal
-    ``nnx, nny``). ``slip`` False: the slip integral is left out (a step of ``dt = 0``, the
-    rotation alone: ``xi + u_t dt`` is ``xi`` for any finite ``u_t``, up to the sign of a zero)."""
+    ``nnx, nny``); with ``capped`` its magnitude is at most ``cap`` (the Coulomb bound
+    ``-mu k_n h_new / k_t``, computed once per pair by the caller). ``slip`` False: the slip
+    integral is left out (a step of ``dt = 0``, the rotation alone: ``xi + u_t dt`` is ``xi``
+    for any finite ``u_t``, up to the sign of a zero)."""
     if h_new >= 0.0 or h_old >= 0.0:
         return 0.0, 0.0
     nox = rx / d_old
@@ -346,8 +354,8 @@ def _advanced(i, j, ai, aj, rx, ry, d_old, h_old, h_new, nnx, nny, sx, sy, delta
     mag = math.sqrt(xx * xx + xy * xy)
     if tang == 0.0:
         mag = 0.0
-    if coulomb and kt > 0.0:
-        mag = min(mag, -mu * kn * h_new / kt)
+    if capped:
+        mag = min(mag, cap)
     sgn = 1.0 if tang > 0.0 else -1.0
     return -sgn * mag * nny, sgn * mag * nnx
 
@@ -372,6 +380,7 @@ def heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi0, x
     # of a pair open at the prediction only, the Coulomb cap at the new geometry)
     P = pi.shape[0]
     coulomb = math.isfinite(mu)
+    capped = coulomb and kt > 0.0
     new = np.empty((P, 2))
     dm = np.empty(6)  # the mean velocities of one pair (the mean-velocity branch)
     for p in range(P):
@@ -387,23 +396,33 @@ def heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi0, x
             continue
         nnx = rij_n[p, 0] / dn
         nny = rij_n[p, 1] / dn
+        cap = -mu * kn * h_n / kt if capped else 0.0  # every Coulomb bound of the pair is at h_n
         lo = ai + aj
         if dist[p] - lo < 0.0 and dist_p[p] - lo >= 0.0 and dist_n[p] - lo < 0.0:
             for c in range(3):
                 dm[c] = 0.5 * (delta[3 * i + c] + delta_p[3 * i + c])
                 dm[3 + c] = 0.5 * (delta[3 * j + c] + delta_p[3 * j + c])
             sx, sy = _advanced(0, 1, ai, aj, rij[p, 0], rij[p, 1], dist[p], dist[p] - ai - aj, h_n, nnx, nny,
-                               xi0[p, 0], xi0[p, 1], dm, L, dt, kn, kt, coulomb, mu, True)
+                               xi0[p, 0], xi0[p, 1], dm, L, dt, capped, cap, True)
         else:
             r0x, r0y = _advanced(i, j, ai, aj, rij[p, 0], rij[p, 1], dist[p], dist[p] - ai - aj, h_n, nnx, nny,
-                                 xi0[p, 0], xi0[p, 1], delta, L, 0.0, kn, kt, False, mu, False)
+                                 xi0[p, 0], xi0[p, 1], delta, L, 0.0, False, 0.0, False)
             ex, ey = _advanced(i, j, ai, aj, rij_p[p, 0], rij_p[p, 1], dist_p[p], dist_p[p] - ai - aj, h_n, nnx,
-                               nny, xi_p[p, 0], xi_p[p, 1], delta_p, L_p, dt, kn, kt, coulomb, mu, True)
+                               nny, xi_p[p, 0], xi_p[p, 1], delta_p, L_p, dt, capped, cap, True)
             sx = 0.5 * (r0x + ex)
             sy = 0.5 * (r0y + ey)
         if coulomb:
-            sx, sy = _advanced(i, j, ai, aj, rij_n[p, 0], rij_n[p, 1], dn, h_n, h_n, nnx, nny, sx, sy, delta, L,
-                               0.0, kn, kt, True, mu, False)
+            # the cap at the new geometry (advance_stretch from and to it, without slip): the
+            # stretch put along t_new with its magnitude capped
+            tang = -nny * sx + nnx * sy
+            mag = math.sqrt(sx * sx + sy * sy)
+            if tang == 0.0:
+                mag = 0.0
+            if capped:
+                mag = min(mag, cap)
+            sgn = 1.0 if tang > 0.0 else -1.0
+            sx = -sgn * mag * nny
+            sy = sgn * mag * nnx
         new[p, 0] = sx
         new[p, 1] = sy
     return new
