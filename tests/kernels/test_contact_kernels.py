@@ -123,10 +123,9 @@ def _moved(s, rng, turn, stretch_by):
     return rot * stretch_by[:, None], s["dist"] * stretch_by
 
 
-@pytest.mark.parametrize("mu", [np.inf, 0.5])
-def test_heun_stretch_matches_reference(system, mu):
-    """Including pairs that open at the predicted geometry only (the mean-velocity branch)."""
-    s = system
+def _heun_case(s, mu):
+    """heun_stretch's arguments for a step of the system, with pairs that open at the predicted
+    geometry only (the mean-velocity branch)."""
     rng = s["rng"]
     P = s["pi"].size
     lo = s["radius"][s["pi"]] + s["radius"][s["pj"]]
@@ -140,9 +139,43 @@ def test_heun_stretch_matches_reference(system, mu):
     xi_p = R.advance_stretch(s["pi"], s["pj"], s["rij"], s["dist"], rij_p, dist_p, s["radius"], s["stretch"],
                              s["delta"], s["L"], 0.01, 1000.0, 700.0, mu)
     L_p = s["L"] * 1.1
-    args = (s["pi"], s["pj"], s["rij"], s["dist"], rij_p, dist_p, rij_n, dist_n, s["radius"], s["stretch"], xi_p,
+    return (s["pi"], s["pj"], s["rij"], s["dist"], rij_p, dist_p, rij_n, dist_n, s["radius"], s["stretch"], xi_p,
             s["delta"], delta_p, s["L"], L_p, 0.01, 1000.0, 700.0, mu)
+
+
+@pytest.mark.parametrize("mu", [np.inf, 0.5])
+def test_heun_stretch_matches_reference(system, mu):
+    """Including pairs that open at the predicted geometry only (the mean-velocity branch)."""
+    args = _heun_case(system, mu)
     np.testing.assert_allclose(K.heun_stretch(*args), R.heun_stretch(*args), rtol=1e-10, atol=1e-14)
+
+
+@pytest.mark.parametrize("mu", [np.inf, 0.5])
+def test_heun_stretch_is_its_advance_stretch_passes_exactly(system, mu):
+    """The one-pass kernel is, to the last bit, the four passes of advance_stretch it stands
+    for: the start stretch rotated to the new geometry, the Euler step from the prediction,
+    their mean, the mean-velocity update for a pair open at the prediction only, and (finite
+    mu) the Coulomb cap at the new geometry (so trajectories do not depend on the fusion)."""
+    (pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi0, xi_p, delta, delta_p, L, L_p, dt, kn, kt,
+     mu) = _heun_case(system, mu)
+    P = pi.size
+
+    def adv(r0, d0, r1, d1, xi, dl, LL, step, m):
+        out = np.empty((P, 2))
+        K.advance_stretch(pi, pj, r0, d0, r1, d1, radius, xi, dl, LL, step, kn, kt, m, out)
+        return out
+
+    new = 0.5 * (adv(rij, dist, rij_n, dist_n, xi0, delta, L, 0.0, np.inf)
+                 + adv(rij_p, dist_p, rij_n, dist_n, xi_p, delta_p, L_p, dt, mu))
+    lo = radius[pi] + radius[pj]
+    odd = (dist - lo < 0.0) & (dist_p - lo >= 0.0) & (dist_n - lo < 0.0)
+    assert odd.any()
+    new[odd] = adv(rij, dist, rij_n, dist_n, xi0, 0.5 * (delta + delta_p), L, dt, mu)[odd]
+    if np.isfinite(mu):
+        new = adv(rij_n, dist_n, rij_n, dist_n, new.copy(), delta, L, 0.0, mu)
+    got = K.heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi0, xi_p, delta, delta_p, L,
+                         L_p, dt, kn, kt, mu)
+    np.testing.assert_array_equal(got, new)
 
 
 def test_energy_stats_match_reference(system):
