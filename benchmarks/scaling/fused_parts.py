@@ -3,13 +3,14 @@
 cProfile and py-spy see one compiled call per chunk of steps; this script times the pieces
 of ``activesusp._kernels.fused.pc_steps`` instead, each inside a compiled loop of K calls
 (CPU time, time.process_time, so other jobs on a shared machine matter less), on the
-contact-only scene (phi = 0.5, T~_A = +20, mu = inf) after strain 0.1, and the whole loop for
+contact-only scene (phi = 0.5, T~_A = +20; mu = 1 as in full_model.py's contact-only row, or
+``--mu``) after strain 0.1, and the whole loop for
 comparison. One step calls: the rebuild check, the full-list geometry, the near-pair
 selection, then over the near pairs 2 x (springs + solve, slip speed), 2 x geometry, the
 stretch advance, 2 x contact statistics and the Heun stretch, and over the particles 2 x
 advance+wrap and the commit.
 
-Run:  python benchmarks/scaling/fused_parts.py [N ...]     (default N = 500 3000)
+Run:  python benchmarks/scaling/fused_parts.py [N ...] [--mu MU]   (default N = 500 3000, mu 1)
 """
 
 from __future__ import annotations
@@ -64,10 +65,10 @@ def _rebuild_check(k, pos, h, s0):
 
 
 @njit
-def _stretch(k, pi, pj, rij, dist, radius, xi, delta, L):
+def _stretch(k, pi, pj, rij, dist, radius, xi, delta, L, mu):
     out = np.empty_like(xi)
     for _ in range(k):
-        KC.advance_stretch(pi, pj, rij, dist, rij, dist, radius, xi, delta, L, 1e-4, 2000.0, 1000.0, np.inf, out)
+        KC.advance_stretch(pi, pj, rij, dist, rij, dist, radius, xi, delta, L, 1e-4, 2000.0, 1000.0, mu, out)
 
 
 @njit
@@ -77,10 +78,10 @@ def _stats(k, pi, pj, dist, radius, xi):
 
 
 @njit
-def _heun(k, pi, pj, rij, dist, radius, xi, delta, L):
+def _heun(k, pi, pj, rij, dist, radius, xi, delta, L, mu):
     for _ in range(k):
         F.heun_stretch(pi, pj, rij, dist, rij, dist, rij, dist, radius, xi, xi, delta, delta, L, L, 1e-4,
-                       2000.0, 1000.0, np.inf)
+                       2000.0, 1000.0, mu)
 
 
 def timed(f, *args, k=400):
@@ -90,11 +91,11 @@ def timed(f, *args, k=400):
     return 1e6 * (time.process_time() - t) / k
 
 
-def main(ns):
+def main(ns, mu=1.0):
     for n in ns:
         sc = Scene.from_dict({
             "system": {"n": n, "phi": 0.5, "seed": 1}, "flow": {"kind": "simple_shear", "rate": 1.0},
-            "interactions": {"stokes_drag": {}, "frictional_contact": {"mu": float("inf")},
+            "interactions": {"stokes_drag": {}, "frictional_contact": {"mu": mu},
                              "active_torque": {"torque": 20.0}}, "run": {"strain": 1.0}})
         sim = sc.build_simulation()
         sim.run(strain=0.1)
@@ -115,9 +116,9 @@ def main(ns):
              timed(_solve, npi, npj, nrij, ndist, radius, nxi, F0, T0, drag, delta, Fw, Tw)),
             ("slip speed (near pairs)", 2, timed(_speed, npi, npj, nrij, ndist, radius, delta, ctx.L)),
             ("advance + wrap (particles)", 2, timed(_advance, st.pos, h, delta)),
-            ("stretch advance (near pairs)", 1, timed(_stretch, npi, npj, nrij, ndist, radius, nxi, delta, ctx.L)),
+            ("stretch advance (near pairs)", 1, timed(_stretch, npi, npj, nrij, ndist, radius, nxi, delta, ctx.L, mu)),
             ("contact statistics (near pairs)", 2, timed(_stats, npi, npj, ndist, radius, nxi)),
-            ("Heun stretch (near pairs)", 1, timed(_heun, npi, npj, nrij, ndist, radius, nxi, delta, ctx.L)),
+            ("Heun stretch (near pairs)", 1, timed(_heun, npi, npj, nrij, ndist, radius, nxi, delta, ctx.L, mu)),
         ]
         import activesusp.fastpath as FP
 
@@ -140,7 +141,7 @@ def main(ns):
             FP.K.pc_steps = kernel
         in_kernel = 1e6 * acc["cpu"] / max(acc["steps"], 1)
         total = sum(c * t for _, c, t in rows)
-        print(f"\nN = {n}: {pi.shape[0]} listed pairs, {int(near.sum())} near (h < {10 * sim.integrator.max_displacement:g} a), "
+        print(f"\nN = {n}, mu = {mu:g}: {pi.shape[0]} listed pairs, {int(near.sum())} near (h < {10 * sim.integrator.max_displacement:g} a), "
               f"{int((ctx.dist < radius[pi] + radius[pj]).sum())} in contact")
         print("| piece | calls per step | us per call (CPU) | us per step |")
         print("|---|---|---|---|")
@@ -153,4 +154,10 @@ def main(ns):
 
 
 if __name__ == "__main__":
-    main([int(x) for x in sys.argv[1:]] or [500, 3000])
+    args = sys.argv[1:]
+    mu = 1.0
+    if "--mu" in args:
+        k = args.index("--mu")
+        mu = float(args[k + 1])
+        del args[k:k + 2]
+    main([int(x) for x in args] or [500, 3000], mu)
