@@ -788,6 +788,49 @@ def thresholds(pos) -> list[str]:
     return out
 
 
+def negative_torque_verdict(neg):
+    """MODEL.md section 8, "|T~_A| lowers eta and eta_rot (more so for negative torque)": over
+    the pairs (c, d) of combined points at T~_A < 0 and -T~_A (same phi), per measure the pairs
+    where the negative torque's value is lower / higher beyond 2 combined sigma, and the phi at
+    which every pair goes one way. Confirmed when both measures are lower in every pair, refuted
+    when both are higher in every pair. Returns (verdict, evidence)."""
+    def split(measure):
+        lower, higher = [], []
+        for k, (c, d) in enumerate(neg):
+            (m1, e1), (m2, e2) = c.rheo(measure)[:2], d.rheo(measure)[:2]
+            s = 2.0 * math.hypot(e1, e2)
+            if m1 + s < m2:
+                lower.append(k)
+            elif m1 > m2 + s:
+                higher.append(k)
+        return lower, higher
+
+    def where(ks):
+        return ", ".join(f"phi {neg[k][0].phi:g} |T~_A| {neg[k][1].torque:g}" for k in ks) or "none"
+
+    n_pairs = len(neg)
+    summary = []
+    ways = []  # per measure: (lower in every pair, higher in every pair)
+    for measure in ("eta", "eta_rot"):
+        lower, higher = split(measure)
+        ways.append((len(lower) == n_pairs, len(higher) == n_pairs))
+        text = (f"{measure} lower at the negative torque beyond 2 sigma in {len(lower)} of {n_pairs} pairs"
+                + (f", higher in {len(higher)} ({where(higher)})" if higher else ""))
+        phis = sorted({c.phi for c, _ in neg})
+        holds = [p for p in phis if all(k in lower for k, (c, _) in enumerate(neg) if c.phi == p)]
+        reverses = [p for p in phis if all(k in higher for k, (c, _) in enumerate(neg) if c.phi == p)]
+        if holds and reverses:
+            text += (f": it holds at phi {', '.join(f'{p:g}' for p in holds)} and reverses at phi "
+                     f"{', '.join(f'{p:g}' for p in reverses)}")
+        summary.append(text)
+    v = CONFIRMED if all(lo for lo, _ in ways) else (REFUTED if all(hi for _, hi in ways) else UNDECIDED)
+    per_pair = "; ".join(f"phi {c.phi:g}, |T~_A| {d.torque:g}: eta(-) {_fmt(*c.rheo('eta')[:2])}, eta(+) "
+                         f"{_fmt(*d.rheo('eta')[:2])}; eta_rot(-) {_fmt(*c.rheo('eta_rot')[:2])}, eta_rot(+) "
+                         f"{_fmt(*d.rheo('eta_rot')[:2])}" for c, d in neg)
+    why = "; ".join(summary) + ". Per pair: " + per_pair
+    return v, why
+
+
 def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
     sh = _shear(comb)
     out = []
@@ -984,12 +1027,7 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
     # 5b. more so for negative torque
     neg = [(c, d) for c in sh for d in sh if c.phi == d.phi and c.torque < 0 and d.torque == -c.torque]
     if neg:
-        lower = [(c, d) for c, d in neg if c.rheo("eta")[0] + 2 * c.rheo("eta")[1] < d.rheo("eta")[0]]
-        higher = [(c, d) for c, d in neg if c.rheo("eta")[0] > d.rheo("eta")[0] + 2 * d.rheo("eta")[1]]
-        v = CONFIRMED if len(lower) == len(neg) else (REFUTED if len(higher) == len(neg) else UNDECIDED)
-        why = "; ".join(f"phi {c.phi:g}, |T~_A| {d.torque:g}: eta(-) {_fmt(*c.rheo('eta')[:2])}, eta(+) "
-                        f"{_fmt(*d.rheo('eta')[:2])}; eta_rot(-) {_fmt(*c.rheo('eta_rot')[:2])}, eta_rot(+) "
-                        f"{_fmt(*d.rheo('eta_rot')[:2])}" for c, d in neg)
+        v, why = negative_torque_verdict(neg)
     else:
         v, why = UNDECIDED, "needs points at T~_A and -T~_A"
     out.append(("The lowering of eta and eta_rot is stronger for negative torque", v, why))

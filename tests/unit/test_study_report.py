@@ -268,3 +268,37 @@ def test_the_band_count_history_names_a_run_whose_count_fell_and_the_smallest_ga
     assert "seed 2: 6 -> 5" in out and "seed 1:" not in out
     assert "smallest gap in any striped frame is 1.5 a" in out and "seed 2" in out.split("smallest gap")[1]
     assert report.band_count_history(report.combine([with_modes(3, [6] * 5, [8.0] * 5)])) == ""  # too few frames
+
+
+def test_the_negative_torque_verdict_splits_by_measure_and_phi(report, tmp_path):
+    """eta and eta_rot at T~_A < 0 against -T~_A, beyond 2 combined sigma: lower in every pair for
+    both measures confirms; a measure lower at one phi and higher at another names both phi and
+    leaves the claim undecided; higher everywhere for both refutes."""
+    def pt(seed, phi, torque, eta, eta_rot):
+        summ = {"status": "completed", "phi": phi, "seed": seed, "n": 3000, "strain": 100.0,
+                "scene": {"flow": {"kind": "simple_shear", "rate": 1.0},
+                          "interactions": {"active_torque": {"torque": torque}}},
+                "stripes": {"striped": False},
+                "rheology": {"eta": {"mean": eta, "err": 0.01}, "eta_rot": {"mean": eta_rot, "err": 0.01}}}
+        d = tmp_path / f"n{seed}"
+        d.mkdir()
+        (d / "summary.json").write_text(json.dumps(summ))
+        return report.Point("x", d.name, d, summ, torque, phi, seed, 3000, 100.0, "simple_shear", 1.0)
+
+    def pairs(points):
+        comb = report.combine(points)
+        return [(c, d) for c in comb for d in comb if c.phi == d.phi and c.torque < 0 and d.torque == -c.torque]
+
+    split = pairs([pt(1, 0.3, -60.0, 1.0, 0.2), pt(2, 0.3, 60.0, 0.9, 0.3),
+                   pt(3, 0.5, -60.0, 1.2, 1.0), pt(4, 0.5, 60.0, 2.3, 1.7)])
+    v, why = report.negative_torque_verdict(split)
+    assert v == report.UNDECIDED
+    assert "eta lower at the negative torque beyond 2 sigma in 1 of 2 pairs, higher in 1" in why
+    assert "it holds at phi 0.5 and reverses at phi 0.3" in why
+    assert "eta_rot lower at the negative torque beyond 2 sigma in 2 of 2 pairs" in why
+    both = pairs([pt(5, 0.5, -20.0, 1.0, 1.0), pt(6, 0.5, 20.0, 2.0, 2.0)])
+    assert report.negative_torque_verdict(both)[0] == report.CONFIRMED
+    within = pairs([pt(7, 0.5, -20.0, 1.0, 1.0), pt(8, 0.5, 20.0, 1.02, 2.0)])  # eta differs by < 2 sigma
+    assert report.negative_torque_verdict(within)[0] == report.UNDECIDED
+    higher = pairs([pt(9, 0.5, -20.0, 2.0, 2.0), pt(10, 0.5, 20.0, 1.0, 1.0)])
+    assert report.negative_torque_verdict(higher)[0] == report.REFUTED
