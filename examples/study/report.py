@@ -1107,9 +1107,9 @@ def points_table(comb) -> list[str]:
 
 
 def remaining(data) -> list[str]:
-    from run import STAGES, committed, measured_costs, measured_rate, sources_to_rerun  # the driver's own plan
+    from run import STAGES, archive, committed, measured_costs, measured_rate, sources_to_rerun  # the driver's plan
 
-    from activesusp.runner import estimate
+    from activesusp.runner import estimate, parked_summary
     from activesusp.scene import Scene
     from activesusp.sweep import parse_grid, points
 
@@ -1134,9 +1134,15 @@ def remaining(data) -> list[str]:
             start = float(src.get("strain", 0.0))
             if src.get("phi"):
                 todo = [(n, sc.with_overrides([f"system.phi={src['phi']}"])) for n, sc in todo]
-        hours = sum(rate(sc) * max((sc.run.strain or 0.0) - start, 0.0) for _, sc in todo) / 3600
+        # a point parked by an earlier session resumes from its parked strain (run.py --park)
+        parked = {n: float(parked_summary(archive(stage, n)).get("strain", 0.0)) for n, _ in todo
+                  if archive(stage, n).is_file()}
+        hours = sum(rate(sc) * max((sc.run.strain or 0.0) - max(start, parked.get(n, 0.0)), 0.0)
+                    for n, sc in todo) / 3600
         total += hours
-        names = [n + (" (again: a protocol needs its final state)" if (stage, n) in rerun else "") for n, _ in todo]
+        names = [n + (" (again: a protocol needs its final state)" if (stage, n) in rerun else "")
+                 + (f" (parked at strain {parked[n]:.3g} of {sc.run.strain:g})" if n in parked else "")
+                 for n, sc in todo]
         if names:
             after = (f", from the final state of {source[0][0]}/{source[0][1]}"
                      + (f", which was saved without it: `--stage {source[0][0]} {stage}` runs it again first"
