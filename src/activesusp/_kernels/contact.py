@@ -349,7 +349,14 @@ def _advanced(i, j, ai, aj, rx, ry, d_old, h_old, h_new, nnx, nny, sx, sy, delta
         _, ut = _slip_velocity(i, j, rx, ry, nox, noy, ai, aj, delta, L)
         xx = sx - ut * noy * dt
         xy = sy + ut * nox * dt
-    # t_new . (R xi') = (R t_old) . (R xi') = t_old . xi'
+    return _put_along(xx, xy, nox, noy, nnx, nny, capped, cap)
+
+
+@njit(cache=True)
+def _put_along(xx, xy, nox, noy, nnx, nny, capped, cap):
+    """The stretch ``(xx, xy)`` of a pair whose normal turned from n_old to n_new, put along
+    t_new with its magnitude (at most ``cap`` when ``capped``) and the sign of its component
+    along t_old: ``t_new . (R xi) = (R t_old) . (R xi) = t_old . xi``; no t_old component: 0."""
     tang = -noy * xx + nox * xy
     mag = math.sqrt(xx * xx + xy * xy)
     if tang == 0.0:
@@ -412,17 +419,8 @@ def heun_stretch(pi, pj, rij, dist, rij_p, dist_p, rij_n, dist_n, radius, xi0, x
             sx = 0.5 * (r0x + ex)
             sy = 0.5 * (r0y + ey)
         if coulomb:
-            # the cap at the new geometry (advance_stretch from and to it, without slip): the
-            # stretch put along t_new with its magnitude capped
-            tang = -nny * sx + nnx * sy
-            mag = math.sqrt(sx * sx + sy * sy)
-            if tang == 0.0:
-                mag = 0.0
-            if capped:
-                mag = min(mag, cap)
-            sgn = 1.0 if tang > 0.0 else -1.0
-            sx = -sgn * mag * nny
-            sy = sgn * mag * nnx
+            # the cap at the new geometry (advance_stretch from and to it, without slip)
+            sx, sy = _put_along(sx, sy, nnx, nny, nnx, nny, capped, cap)
         new[p, 0] = sx
         new[p, 1] = sy
     return new
@@ -571,20 +569,11 @@ def align_stretch(keys, hist, pi, pj, n, out):
 @njit(cache=True)
 def max_slip_speed(pi, pj, rij, dist, radius, delta, L):
     """Largest |u_t| (tangential slip speed of the contact points) over pairs in contact."""
+    _, ut, _ = contact_slips(pi, pj, rij, dist, radius, delta, L)
     m = 0.0
-    for p in range(pi.shape[0]):  # contact_slips' pairs, without its three (P,) arrays
-        i = pi[p]
-        j = pj[p]
-        ai = radius[i]
-        aj = radius[j]
-        d = dist[p]
-        if d - ai - aj >= 0.0:
-            continue
-        rx = rij[p, 0]
-        ry = rij[p, 1]
-        _, ut = _slip_velocity(i, j, rx, ry, rx / d, ry / d, ai, aj, delta, L)
-        if abs(ut) > m:
-            m = abs(ut)
+    for p in range(ut.shape[0]):
+        if abs(ut[p]) > m:
+            m = abs(ut[p])
     return m
 
 
