@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -79,6 +80,8 @@ def main(argv=None):
     ap.add_argument("--strain", type=float, default=1.0, help="the sampled strain (after a warm-up of 0.05)")
     ap.add_argument("--top", type=int, default=15)
     args = ap.parse_args(argv)
+    if shutil.which("perf") is None:
+        sys.exit("perf_profile.py needs Linux perf on PATH (e.g. the linux-tools package of your kernel)")
     from activesusp import fastpath as FP
     from activesusp.scene import Scene
 
