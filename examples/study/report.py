@@ -809,6 +809,7 @@ def negative_torque_verdict(neg):
         return ", ".join(f"phi {neg[k][0].phi:g} |T~_A| {neg[k][1].torque:g}" for k in ks) or "none"
 
     n_pairs = len(neg)
+    phis = sorted({c.phi for c, _ in neg})
     summary = []
     ways = []  # per measure: (lower in every pair, higher in every pair)
     for measure in ("eta", "eta_rot"):
@@ -816,7 +817,6 @@ def negative_torque_verdict(neg):
         ways.append((len(lower) == n_pairs, len(higher) == n_pairs))
         text = (f"{measure} lower at the negative torque beyond 2 sigma in {len(lower)} of {n_pairs} pairs"
                 + (f", higher in {len(higher)} ({where(higher)})" if higher else ""))
-        phis = sorted({c.phi for c, _ in neg})
         holds = [p for p in phis if all(k in lower for k, (c, _) in enumerate(neg) if c.phi == p)]
         reverses = [p for p in phis if all(k in higher for k, (c, _) in enumerate(neg) if c.phi == p)]
         if holds and reverses:
