@@ -5,10 +5,15 @@ One run: the study's scene (examples/study/stripes.toml: lubrication, the study'
 model, mu = 1, the automatic stiffness) at N = 500 and the given phi, T~_A, seed and
 run.max_displacement, with run.slip_bound on or off; warmed to strain 2, then eta (the
 virial stress, activesusp.stress.measures) and Z (pairs with centres closer than the sum of
-the radii, 2 x pairs / N) sampled every 0.1 strain to the end; means with block-average
-errors. Prints one JSON line.
+the radii, 2 x pairs / N) sampled every 0.1 strain to the end, with eta_rot (the rotational
+viscosity) and the largest overlap of the samples; means with block-average errors. Prints
+one JSON line.
 
-    python benchmarks/work_precision/slip_bound.py TORQUE PHI on|off MAX_DISPLACEMENT SEED STRAIN
+    python benchmarks/work_precision/slip_bound.py TORQUE PHI on|off MAX_DISPLACEMENT SEED STRAIN [study|demo [OVERRIDE ...]]
+
+(``demo``: the demo's physics instead, activesusp.scene.demo_scene_text(): plain frictional
+contact without the study's dashpot, the benchmarks' "full" scenes; OVERRIDE: more dotted-path
+overrides, e.g. interactions.frictional_contact.stiffness='fixed'.)
 """
 
 import json
@@ -19,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from activesusp.analysis.averaging import block_average
-from activesusp.scene import Scene
+from activesusp.scene import Scene, demo_scene_text
 from activesusp.stress import measures
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,25 +33,32 @@ ROOT = Path(__file__).resolve().parents[2]
 def main(argv):
     torque, phi, bound, md, seed, strain = (float(argv[0]), float(argv[1]), argv[2], float(argv[3]), int(argv[4]),
                                             float(argv[5]))
-    sc = Scene.load(ROOT / "examples" / "study" / "stripes.toml").with_overrides(
+    which = argv[6] if len(argv) > 6 else "study"
+    base = (Scene.from_toml(demo_scene_text()) if which == "demo"
+            else Scene.load(ROOT / "examples" / "study" / "stripes.toml"))
+    sc = base.with_overrides(
         ["system.n=500", f"system.phi={phi}", f"system.seed={seed}", f"interactions.active_torque.torque={torque}",
-         f"run.max_displacement={md}", f"run.slip_bound={'true' if bound == 'on' else 'false'}"])
+         f"run.max_displacement={md}", f"run.slip_bound={'true' if bound == 'on' else 'false'}", *argv[7:]])
     sim = sc.build_simulation()
     sim.run(strain=2.0)
     s0, st0, t0 = sim.state.strain, sim.steps_run, time.process_time()
-    eta, z = [], []
+    eta, rot, z, ov = [], [], [], []
     k = 0
     while sim.state.strain < strain - 1e-9:
         k += 1
         sim.run(strain=2.0 + 0.1 * k)
         ctx = sim.context()
-        eta.append(measures(sim, ctx, sim.delta)["eta"])
-        z.append(2.0 * int(np.sum(ctx.dist < ctx.radius[ctx.pi] + ctx.radius[ctx.pj])) / sim.state.n)
-    e, zz = block_average(eta), block_average(z)
-    print(json.dumps(dict(torque=torque, phi=phi, slip_bound=bound, md=md, seed=seed,
+        m = measures(sim, ctx, sim.delta)
+        eta.append(m["eta"])
+        rot.append(m["eta_rot"])
+        gap = ctx.dist - ctx.radius[ctx.pi] - ctx.radius[ctx.pj]
+        z.append(2.0 * int(np.sum(gap < 0.0)) / sim.state.n)
+        ov.append(-float(gap.min()))
+    e, r, zz = block_average(eta), block_average(rot), block_average(z)
+    print(json.dumps(dict(scene=which, overrides=argv[7:], torque=torque, phi=phi, slip_bound=bound, md=md, seed=seed,
                           steps_per_strain=(sim.steps_run - st0) / (sim.state.strain - s0),
-                          cpu_s=time.process_time() - t0, eta=e[0], eta_err=e[1], Z=zz[0], Z_err=zz[1],
-                          compiled=sim.fast_path is not None)), flush=True)
+                          cpu_s=time.process_time() - t0, eta=e[0], eta_err=e[1], eta_rot=r[0], eta_rot_err=r[1],
+                          Z=zz[0], Z_err=zz[1], max_overlap=max(ov), compiled=sim.fast_path is not None)), flush=True)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
-"""The table of benchmarks/work_precision/slip_bound.md from the JSON lines of slip_bound.py:
-per (phi, T~_A, slip bound, max_displacement) the mean over seeds of steps/strain, eta and Z,
-with the standard error over seeds (and the in-run block errors' rms / sqrt(n) where larger).
+"""The tables of benchmarks/work_precision/slip_bound.md and looser_bound.md from the JSON lines
+of slip_bound.py: per (scene, phi, T~_A, slip bound, max_displacement) the mean over seeds of
+steps/strain, eta, eta_rot (where recorded) and Z, with the standard error over seeds (and the
+in-run block errors' rms / sqrt(n) where larger).
 
     python benchmarks/work_precision/slip_bound_table.py benchmarks/work_precision/slip_bound.jsonl
 """
@@ -26,15 +27,20 @@ def main(path):
         if line.strip():
             d = json.loads(line)
             bound = d.get("slip_bound", {"default": "on", "noslip": "off"}.get(d.get("mode")))
-            groups[(d["phi"], d["torque"], bound, d["md"])].append(d)
-    print("| phi | T~_A | slip bound | max_displacement | seeds | steps/strain | eta | Z |")
-    print("|---|---|---|---|---|---|---|---|")
-    for (phi, t, b, md), rows in sorted(groups.items()):
+            scene = " ".join([d.get("scene", "study"), *d.get("overrides", [])])
+            groups[(scene, d["phi"], d["torque"], bound, d["md"])].append(d)
+    print("| scene | phi | T~_A | slip bound | max_displacement | seeds | steps/strain | eta | eta_rot | Z |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for (scene, phi, t, b, md), rows in sorted(groups.items()):
         sps = np.mean([r["steps_per_strain"] for r in rows])
         eta = combine([r["eta"] for r in rows], [r["eta_err"] for r in rows])
         z = combine([r["Z"] for r in rows], [r["Z_err"] for r in rows])
-        print(f"| {phi:g} | {t:g} | {b} | {md:g} | {','.join(str(r['seed']) for r in rows)} | {sps:.0f} | "
-              f"{eta[0]:.3f} +- {eta[1]:.3f} | {z[0]:.3f} +- {z[1]:.3f} |")
+        rot = "-"
+        if all("eta_rot" in r for r in rows):
+            er = combine([r["eta_rot"] for r in rows], [r["eta_rot_err"] for r in rows])
+            rot = f"{er[0]:.4f} +- {er[1]:.4f}"
+        print(f"| {scene} | {phi:g} | {t:g} | {b} | {md:g} | {','.join(str(r['seed']) for r in rows)} | {sps:.0f} | "
+              f"{eta[0]:.3f} +- {eta[1]:.3f} | {rot} | {z[0]:.4f} +- {z[1]:.4f} |")
 
 
 if __name__ == "__main__":
