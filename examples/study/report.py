@@ -1215,7 +1215,12 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
           "its window (second half against first; the trend columns); S(k*_y) may go on growing as the bands "
           "sharpen at a fixed width. Points still developing are drawn open and left out of that fit; errors are block averages within a run, combined over seeds as report.py's "
           "docstring says. The stripe verdict is the S(k_y) test of docs/analysis.md; the four width definitions "
-          "are defined there.", ""]
+          "are defined there.", "",
+          "Every point runs at the default step bound, `max_displacement = 1e-2`. It is converged at phi 0.5 "
+          "(docs/convergence.md) but not at phi 0.7: at N = 500, T~_A = 20, halving it raises eta by 3-9% (mean "
+          "~5%), eta_rot by 2.5-4% and Z by 2-5% in every seed (benchmarks/work_precision/looser_bound.md). So the "
+          "phi 0.7 rows' eta, eta_rot and Z carry that bias; phi 0.6 lies between and was not measured. "
+          "The phi 0.7 stripe verdicts were not rerun at the tighter bound.", ""]
     L += ["## Verdicts (MODEL.md section 8)", "", "| claim | verdict | evidence |", "|---|---|---|"]
     for claim, v, why in claims:
         L.append(f"| {claim} | **{v}** | {why} |")
