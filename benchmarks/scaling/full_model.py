@@ -1,6 +1,7 @@
 """Speed of the full model (issue 13): the target table, before and after, in one run.
 
 Run:  python benchmarks/scaling/full_model.py [--only NAME ...] [--rounds 3] [--exponent]
+          [--max-displacement X] [--skin S] [--no-before] [--out FILE]
 Prints markdown tables and writes benchmarks/scaling/full_model.csv (results.md is written by
 hand from them, with the machine, date and load).
 
@@ -71,11 +72,15 @@ SCENES = {
 EXPONENT_N = (500, 3000, 10000, 30000)
 
 
+#: [run] keys every scene is built with (``--max-displacement``: a step bound other than the default)
+RUN = {}
+
+
 def build(inter, n, phi, torque):
     inter = copy.deepcopy(inter)
     inter["active_torque"]["torque"] = torque
     data = {"system": {"n": n, "phi": phi, "seed": 1}, "flow": {"kind": "simple_shear", "rate": 1.0},
-            "interactions": inter, "run": {"strain": 1.0}}
+            "interactions": inter, "run": {"strain": 1.0, **RUN}}
     return Scene.from_dict(data).build_simulation()
 
 
@@ -195,7 +200,8 @@ def measure(name, rounds, before=True):
     for _ in range(rounds):
         for p, s in paths.items():
             res[p].append(segment(s, seg))
-    row = {"scene": name, "n": n, "phi": phi, "torque": torque, "target": target, "warm_s": warm_s}
+    row = {"scene": name, "n": n, "phi": phi, "torque": torque, "target": target, "warm_s": warm_s,
+           "max_displacement": sim.integrator.max_displacement, "skin": sim.skin}
     for p, segs in res.items():
         cpu_step = statistics.median(c / k for c, _, k, _ in segs)
         wall_step = statistics.median(w / k for _, w, k, _ in segs)
@@ -228,12 +234,21 @@ def main():
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--exponent", action="store_true", help="also the new path's cost at N = 500 ... 30000")
     ap.add_argument("--out", default=str(HERE / "full_model.csv"))
+    ap.add_argument("--max-displacement", type=float, default=None,
+                    help="build every scene with this run.max_displacement (default: the scene default, 1e-2); "
+                         "benchmarks/work_precision/looser_bound.md says where a looser one keeps the statistics")
+    ap.add_argument("--skin", type=float, default=None, help="build every scene with this run.skin")
+    ap.add_argument("--no-before", action="store_true", help="time the compiled (new) path only")
     args = ap.parse_args()
+    if args.max_displacement is not None:
+        RUN["max_displacement"] = args.max_displacement
+    if args.skin is not None:
+        RUN["skin"] = args.skin
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                             cwd=HERE).stdout.strip()
     print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, commit {commit}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
-    rows = [measure(name, args.rounds) for name in (args.only or SCENES)]
+    rows = [measure(name, args.rounds, before=not args.no_before) for name in (args.only or SCENES)]
     exp_rows = []
     if args.exponent:
         done = {r["scene"]: r for r in rows}
