@@ -12,10 +12,9 @@ change of the machine's speed hits all alike. Prints CPU ms/step, steps/strain a
 
 import argparse
 import statistics
-import sys
 import time
 
-import full_model as FM
+import full_model as FM  # the scenes and segments of full_model.py (this folder is on sys.path)
 
 
 def main(argv=None):
@@ -53,5 +52,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(FM.HERE))
     main()
