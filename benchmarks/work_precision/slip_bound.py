@@ -34,6 +34,8 @@ def main(argv):
     torque, phi, bound, md, seed, strain = (float(argv[0]), float(argv[1]), argv[2], float(argv[3]), int(argv[4]),
                                             float(argv[5]))
     which = argv[6] if len(argv) > 6 else "study"
+    if which not in ("study", "demo"):
+        raise SystemExit(f"scene {which!r}: give study or demo (then any overrides)\n{__doc__}")
     base = (Scene.from_toml(demo_scene_text()) if which == "demo"
             else Scene.load(ROOT / "examples" / "study" / "stripes.toml"))
     sc = base.with_overrides(
