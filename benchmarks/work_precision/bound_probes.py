@@ -16,22 +16,16 @@ for the rotation angle.
 """
 
 import sys
-from pathlib import Path
 
 import numpy as np
 
 from activesusp._kernels import contact as K
-from activesusp.scene import Scene
 from activesusp.stepper import Stepper
-
-ROOT = Path(__file__).resolve().parents[2]
+from slip_bound import scene  # the same scene as the statistics (this folder is on sys.path)
 
 
 def warmed(torque, phi, md=1e-2):
-    sc = Scene.load(ROOT / "examples" / "study" / "stripes.toml").with_overrides(
-        ["system.n=500", f"system.phi={phi}", "system.seed=1", f"interactions.active_torque.torque={torque}",
-         f"run.max_displacement={md}"])
-    sim = sc.build_simulation()
+    sim = scene(torque, phi, 1, md).build_simulation()
     sim.run(strain=2.0)
     return sim
 

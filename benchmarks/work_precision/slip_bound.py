@@ -30,18 +30,22 @@ from activesusp.stress import measures
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def main(argv):
-    torque, phi, bound, md, seed, strain = (float(argv[0]), float(argv[1]), argv[2], float(argv[3]), int(argv[4]),
-                                            float(argv[5]))
-    which = argv[6] if len(argv) > 6 else "study"
+def scene(torque, phi, seed, md, slip_bound=True, which="study", overrides=()):
+    """The measured scene at N = 500: the study's (stripes.toml) or the demo's physics."""
     if which not in ("study", "demo"):
         raise SystemExit(f"scene {which!r}: give study or demo (then any overrides)\n{__doc__}")
     base = (Scene.from_toml(demo_scene_text()) if which == "demo"
             else Scene.load(ROOT / "examples" / "study" / "stripes.toml"))
-    sc = base.with_overrides(
+    return base.with_overrides(
         ["system.n=500", f"system.phi={phi}", f"system.seed={seed}", f"interactions.active_torque.torque={torque}",
-         f"run.max_displacement={md}", f"run.slip_bound={'true' if bound == 'on' else 'false'}", *argv[7:]])
-    sim = sc.build_simulation()
+         f"run.max_displacement={md}", f"run.slip_bound={'true' if slip_bound else 'false'}", *overrides])
+
+
+def main(argv):
+    torque, phi, bound, md, seed, strain = (float(argv[0]), float(argv[1]), argv[2], float(argv[3]), int(argv[4]),
+                                            float(argv[5]))
+    which = argv[6] if len(argv) > 6 else "study"
+    sim = scene(torque, phi, seed, md, bound == "on", which, argv[7:]).build_simulation()
     sim.run(strain=2.0)
     s0, st0, t0 = sim.state.strain, sim.steps_run, time.process_time()
     eta, rot, z, ov = [], [], [], []
