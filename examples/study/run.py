@@ -270,6 +270,29 @@ def committed(stage: str, name: str, scene: Scene) -> bool:
     return s.get("status") == "completed" and (target is None or s.get("strain", 0.0) >= target * (1 - 1e-9))
 
 
+def unpack_parked(stage, rows, runs, index=None) -> bool:
+    """Unpack the parked points of ``rows`` (only the one numbered ``index``, if given) into their
+    run directories, so they continue where an earlier session stopped; True if any was unpacked.
+    Several drivers may start together (one per point, or the array tasks of a cluster): a point
+    another driver unpacked meanwhile is left to it."""
+    done = False
+    for r in rows:
+        a, d = archive(stage, r["name"]), runs / r["name"]
+        if (index is not None and r["index"] != index) or not a.is_file() or holds_run(d):
+            continue
+        try:
+            s = unpack_run(a, d)
+        except SceneError:
+            if not holds_run(d):
+                raise
+            print(f"   {r['name']}: unpacked by another driver meanwhile")
+            done = True
+            continue
+        print(f"   {r['name']}: unpacked from {a} (parked at strain {s.get('strain', 0.0):.4g})")
+        done = True
+    return done
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--stage", choices=list(STAGES), nargs="+", default=None,
@@ -309,13 +332,7 @@ def main(argv=None):
         scene = base.with_overrides(fixed) if fixed else base
         grid = parse_grid(grid_items)
         rows = list_points(scene, grid, runs)
-        if not args.list and any(archive(stage, r["name"]).is_file() and not holds_run(runs / r["name"])
-                                 for r in rows):
-            for r in rows:  # a point parked by an earlier session continues where it stopped
-                a = archive(stage, r["name"])
-                if a.is_file() and not holds_run(runs / r["name"]):
-                    s = unpack_run(a, runs / r["name"])
-                    print(f"   {r['name']}: unpacked from {a} (parked at strain {s.get('strain', 0.0):.4g})")
+        if not args.list and unpack_parked(stage, rows, runs, args.index):
             rows = list_points(scene, grid, runs)
         for r in rows:
             target = r["target"] = scene.with_overrides([f"{k}={v}" for k, v in r["point"].items()])

@@ -356,12 +356,17 @@ def unpack_run(archive, directory) -> dict:
             if not {"scene.toml", "checkpoint.npz"} <= names:
                 raise SceneError(f"'{archive}' is not a packed run: it lacks scene.toml or checkpoint.npz")
             tar.extractall(tmp, filter="data")
-        if d.exists():  # an empty directory (or one with a stale lock): take its place
+        if d.exists():  # an empty directory (or one with a stale lock): rename takes its place
             for f in d.iterdir():
                 if f.name == LOCK_FILE and not is_being_written(d):
-                    f.unlink()
-            d.rmdir()
-        os.replace(tmp, d)
+                    f.unlink(missing_ok=True)
+        try:
+            os.replace(tmp, d)
+        except OSError:
+            if holds_run(d):  # another process (a second driver, an array task) unpacked it meanwhile
+                raise SceneError(f"'{d}' already holds a run: another process unpacked '{archive}' "
+                                 f"into it meanwhile; resume that one") from None
+            raise
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)

@@ -182,3 +182,51 @@ def test_a_source_saved_without_its_final_state_is_run_again_while_its_protocol_
     assert driver.sources_to_rerun(study, tmp_path / "runs") == {("phase_06", "torque=60_phi=0.6")}
     commit("phase_06", "torque=60_phi=0.6", 100.0, checkpoint=True)  # once it keeps it: nothing to rerun
     assert driver.sources_to_rerun(study, tmp_path / "runs") == set()
+
+
+def test_an_unpack_that_loses_a_race_to_another_leaves_the_winner_whole(runs, tmp_path, monkeypatch):
+    """Two drivers starting together both find the point parked and unpack it: the second to
+    finish must neither clobber the first's directory nor crash on it, only say it holds a run."""
+    _, base = runs
+    pack_run(base / "cut", tmp_path / "cut.tar.xz")
+    target = tmp_path / "stage" / "cut"
+    real = tarfile.TarFile.extractall
+    raced = []
+
+    def extract_after_the_other(self, path, *a, **k):
+        if not raced:  # the other process unpacks between this one's check and its rename
+            raced.append(True)
+            unpack_run(tmp_path / "cut.tar.xz", target)
+        return real(self, path, *a, **k)
+
+    monkeypatch.setattr(tarfile.TarFile, "extractall", extract_after_the_other)
+    with pytest.raises(SceneError, match="another process unpacked"):
+        unpack_run(tmp_path / "cut.tar.xz", target)
+    assert raced and sorted(p.name for p in (tmp_path / "stage").iterdir()) == ["cut"]  # no temporary left
+    a, _ = load_checkpoint(base / "cut" / "checkpoint.npz")
+    b, _ = load_checkpoint(target / "checkpoint.npz")
+    np.testing.assert_array_equal(a.pos, b.pos)
+
+
+def test_the_driver_unpacks_only_the_point_it_was_given(runs, tmp_path, monkeypatch, capsys):
+    _, base = runs
+    driver = _module("run")
+    monkeypatch.setattr(driver, "PARKED", tmp_path / "parked")
+    stage = tmp_path / "runs" / "phase_07"
+    rows = [{"index": i, "name": f"p{i}"} for i in range(3)]
+    for r in rows[1:]:
+        driver.archive("phase_07", r["name"]).parent.mkdir(parents=True, exist_ok=True)
+        pack_run(base / "cut", driver.archive("phase_07", r["name"]))
+    assert driver.unpack_parked("phase_07", rows, stage, index=2)
+    assert sorted(p.name for p in stage.iterdir()) == ["p2"]  # p1 is left to its own driver
+    assert not driver.unpack_parked("phase_07", rows, stage, index=2)  # already there: nothing to do
+    real = driver.unpack_run
+
+    def beaten(a, d):  # another driver unpacks p1 first
+        real(a, d)
+        return real(a, d)
+
+    monkeypatch.setattr(driver, "unpack_run", beaten)
+    assert driver.unpack_parked("phase_07", rows, stage)
+    assert "p1: unpacked by another driver meanwhile" in capsys.readouterr().out
+    assert sorted(p.name for p in stage.iterdir()) == ["p1", "p2"]
