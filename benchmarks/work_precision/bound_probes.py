@@ -11,8 +11,17 @@ minus the start velocities): its largest value over the particles (median and 90
 percentile over the steps), its rms over the particles (median) and the same largest value
 for the rotation angle.
 
+``rate SCENE TORQUE PHI MAX_DISPLACEMENT [OVERRIDE ...]``: at 5 states 0.1 strain apart after
+the warm-up (at MAX_DISPLACEMENT), the fastest relaxation rates of the particles' positions:
+the eigenvalues of largest modulus of J = d Delta_xy / d x (the disturbance velocities' Jacobian
+in the positions, contact stretches held, by central differences of two solves, ARPACK) and
+lambda dt with the run's mean step; then the same for the sticking contacts' tangential springs
+(d u_t / d xi over the contacts below the Coulomb bound, positions held: ``tangential_rates``).
+SCENE is study or demo (slip_bound.py's scene()).
+
     python benchmarks/work_precision/bound_probes.py slips 110 0.5
     python benchmarks/work_precision/bound_probes.py error 20,0.5,0.01 20,0.7,0.02
+    python benchmarks/work_precision/bound_probes.py rate demo 20 0.7 0.01
 """
 
 import sys
@@ -76,9 +85,97 @@ def error(specs):
         Stepper._predict_accepted = orig
 
 
+def jacobian_rates(sim, k=4, eps=1e-7):
+    """The ``k`` eigenvalues of largest modulus of d Delta_xy / d x at the current state."""
+    import copy
+
+    from scipy.sparse.linalg import LinearOperator, eigs
+
+    st = sim.state
+    n = st.n
+
+    def delta_at(pos):
+        s = copy.copy(st)
+        s.pos = pos
+        return sim.solve_velocities(sim.context(s, refresh_pairs=False), sim.delta).reshape(-1, 3)[:, :2]
+
+    def matvec(v):
+        v = np.asarray(v).reshape(n, 2)
+        scale = eps / max(np.abs(v).max(), 1e-300)
+        dp, dm = delta_at(st.pos + scale * v), delta_at(st.pos - scale * v)
+        return ((dp - dm) / (2.0 * scale)).ravel()
+
+    sim.context()  # the pair list of this state
+    op = LinearOperator((2 * n, 2 * n), matvec=matvec, dtype=float)
+    return eigs(op, k=k, which="LM", tol=1e-4, maxiter=2000, return_eigenvectors=False)
+
+
+def tangential_rates(sim, c, k=4, eps=1e-9):
+    """The ``k`` eigenvalues of largest modulus of d u_t / d xi over the sticking contacts
+    (|xi| below the Coulomb bound): the tangential springs relaxing against the resistance of
+    the slip (positions held), u_t the contacts' tangential slip, xi the stretch along t."""
+    from scipy.sparse.linalg import LinearOperator, eigs
+
+    ctx = sim.context()
+    key = f"{c.name}.stretch"
+    xi0 = c.stretch(ctx)
+    h = ctx.dist - ctx.radius[ctx.pi] - ctx.radius[ctx.pj]
+    cap = -c.spec.mu * np.asarray(c.kn) * h / np.asarray(c.kt)
+    stick = np.flatnonzero((h < 0.0) & (np.hypot(xi0[:, 0], xi0[:, 1]) < 0.999 * cap))
+    if stick.size < k + 2:
+        return np.zeros(0), stick.size
+    n = ctx.rij[stick] / ctx.dist[stick, None]
+    t = np.column_stack([-n[:, 1], n[:, 0]])
+
+    def ut_at(xi):
+        sim.state.extra[key] = xi
+        try:
+            d = sim.solve_velocities(ctx, sim.delta)
+        finally:
+            sim.state.extra[key] = xi0
+        return K.contact_slips(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, d, ctx.L)[1][stick]
+
+    def matvec(v):
+        v = np.asarray(v)
+        scale = eps / max(np.abs(v).max(), 1e-300)
+        xp, xm = xi0.copy(), xi0.copy()
+        xp[stick] += scale * v[:, None] * t
+        xm[stick] -= scale * v[:, None] * t
+        return (ut_at(xp) - ut_at(xm)) / (2.0 * scale)
+
+    op = LinearOperator((stick.size, stick.size), matvec=matvec, dtype=float)
+    return eigs(op, k=k, which="LM", tol=1e-4, maxiter=2000, return_eigenvectors=False), stick.size
+
+
+def rate(which, torque, phi, md, overrides):
+    sim = scene(torque, phi, 1, md, which=which, overrides=overrides).build_simulation()
+    sim.run(strain=2.0)
+    c = next(i for i in sim.interactions if i.name == "frictional_contact")
+    for j in range(5):
+        s0, n0 = sim.state.strain, sim.steps_run
+        sim.run(strain=2.0 + 0.1 * (j + 1))
+        dt = (sim.state.strain - s0) / (sim.steps_run - n0)  # unit shear rate: time = strain
+        lam = jacobian_rates(sim)
+        big = lam[np.argmax(np.abs(lam))]
+        ctx = sim.context()
+        z = 2.0 * int(np.sum(ctx.dist - ctx.radius[ctx.pi] - ctx.radius[ctx.pj] < 0.0)) / sim.state.n
+        kn = float(np.mean(c.kn)) if np.ndim(c.kn) else float(c.kn)
+        print(f"{which} T~_A {torque:g} phi {phi} md {md:g} {' '.join(overrides)} strain {sim.state.strain:.2f}: "
+              f"dt {dt:.2e} k_n {kn:.3g} Z {z:.3f} |lambda|max {abs(big):.3g} (Re {big.real:.3g}, Im {big.imag:.3g})"
+              f" lambda dt {abs(big) * dt:.3f}  top {np.sort(np.abs(lam))[::-1].round(0)}", flush=True)
+        lt, nstick = tangential_rates(sim, c)
+        if lt.size:
+            bt = lt[np.argmax(np.abs(lt))]
+            kt = float(np.mean(c.kt)) if np.ndim(c.kt) else float(c.kt)
+            print(f"    tangential, {nstick} sticking contacts, k_t {kt:.3g}: |lambda|max {abs(bt):.3g} (Re {bt.real:.3g}) "
+                  f"lambda dt {abs(bt) * dt:.3f}  top {np.sort(np.abs(lt))[::-1].round(0)}", flush=True)
+
+
 if __name__ == "__main__":
     if sys.argv[1:2] == ["slips"]:
         slips(float(sys.argv[2]), float(sys.argv[3]))
+    elif sys.argv[1:2] == ["rate"]:
+        rate(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5]), sys.argv[6:])
     elif sys.argv[1:2] == ["error"]:
         error(sys.argv[2:])
     else:

@@ -74,17 +74,20 @@ def pec_step(self, remaining=None):
 
 
 def sample(sim, contact, strain):
-    """Run ``strain`` units from the warm-up, eta (on a fresh solve) and Z every 0.1 strain: the
+    """Run ``strain`` units from the warm-up, eta and eta_rot (on a fresh solve) and Z every 0.1 strain: the
     means with their 10-block errors, the steps per strain and the CPU seconds."""
     k0, t0 = sim.steps_run, time.process_time()
-    eta, z = [], []
+    eta, rot, z = [], [], []
     for k in range(1, int(round(strain / 0.1)) + 1):
         sim.run(strain=WARM + 0.1 * k)
         ctx, delta = sim.instantaneous()
-        eta.append(measures(sim, ctx, delta)["eta"])
+        m = measures(sim, ctx, delta)
+        eta.append(m["eta"])
+        rot.append(m["eta_rot"])
         z.append(contact.log(ctx)["Z"])
     return dict(strain=strain, steps_per_strain=(sim.steps_run - k0) / strain, cpu_s=time.process_time() - t0,
-                eta=float(np.mean(eta)), eta_err=block_error(eta), Z=float(np.mean(z)), Z_err=block_error(z))
+                eta=float(np.mean(eta)), eta_err=block_error(eta), eta_rot=float(np.mean(rot)),
+                eta_rot_err=block_error(rot), Z=float(np.mean(z)), Z_err=block_error(z))
 
 
 def block_error(x, nb=10):
