@@ -1216,11 +1216,12 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
           "sharpen at a fixed width. Points still developing are drawn open and left out of that fit; errors are block averages within a run, combined over seeds as report.py's "
           "docstring says. The stripe verdict is the S(k_y) test of docs/analysis.md; the four width definitions "
           "are defined there.", "",
-          "Every point runs at the default step bound, `max_displacement = 1e-2`. It is converged at phi 0.5 "
-          "(docs/convergence.md) but not at phi 0.7: at N = 500, T~_A = 20, halving it raises eta by 3-9% (mean "
-          "~5%), eta_rot by 2.5-4% and Z by 2-5% in every seed (benchmarks/work_precision/looser_bound.md). So the "
-          "phi 0.7 rows' eta, eta_rot and Z carry that bias; phi 0.6 lies between and was not measured. "
-          "The phi 0.7 stripe verdicts were not rerun at the tighter bound.", ""]
+          "Every point runs at the default step bound, `max_displacement = 1e-2`. That step does not resolve the "
+          "sticking contacts' tangential springs, at any density (benchmarks/work_precision/resolved_friction.md). "
+          "At phi 0.5 the statistics do not show it: at N = 500, T~_A = 20, eta, eta_rot and Z are the same from "
+          "1e-2 down to 2.5e-4. At phi 0.7 they do: against the resolved limit (2.5e-4, 3 seeds) the default is "
+          "16% low in eta, 19% low in eta_rot and 3% low in Z. So the phi 0.7 rows' eta, eta_rot and Z carry that bias. phi 0.6 lies between and was not "
+          "measured. The phi 0.7 stripe verdicts were not rerun at a resolved step.", ""]
     L += ["## Verdicts (MODEL.md section 8)", "", "| claim | verdict | evidence |", "|---|---|---|"]
     for claim, v, why in claims:
         L.append(f"| {claim} | **{v}** | {why} |")
