@@ -236,7 +236,8 @@ def main():
     ap.add_argument("--out", default=str(HERE / "full_model.csv"))
     ap.add_argument("--max-displacement", type=float, default=None,
                     help="build every scene with this run.max_displacement (default: the scene default, 1e-2); "
-                         "benchmarks/work_precision/looser_bound.md says where a looser one keeps the statistics")
+                         "benchmarks/work_precision/looser_bound.md says where a looser one keeps the statistics, "
+                         "resolved_friction.md where the default is already biased (phi 0.7)")
     ap.add_argument("--skin", type=float, default=None, help="build every scene with this run.skin")
     ap.add_argument("--no-before", action="store_true", help="time the compiled (new) path only")
     args = ap.parse_args()
