@@ -1,6 +1,6 @@
 """The tables of benchmarks/work_precision/resolved_friction.md: the explicit step (slip_bound.py
 rows) and the implicit tangential springs (implicit_tangential.py rows) side by side, per
-(method, phi, T~_A, max_displacement) the mean over seeds of steps/strain, eta, eta_rot and Z
+(phi, T~_A, method, max_displacement) the mean over seeds of steps/strain, eta, eta_rot and Z
 with their errors (slip_bound_table.combine: the standard error over seeds, or the in-run
 block errors' rms / sqrt(n) where larger), and, with ``--seeds``, every run.
 
@@ -35,7 +35,7 @@ def rows():
             d = json.loads(line)
             if d.get("scene", "study") != "study" or d.get("overrides") or d.get("slip_bound", "on") != "on":
                 continue
-            if "eta_rot" not in d or d["torque"] != 20.0:
+            if "eta_rot" not in d:
                 continue
             out.append(dict(d, method="explicit"))
     for line in open(HERE / "resolved_friction_implicit.jsonl"):
@@ -48,27 +48,27 @@ def rows():
 def main(argv):
     groups = defaultdict(dict)
     for r in rows():
-        groups[(r["phi"], r["method"], r["md"])][r["seed"]] = r  # a later run of a seed replaces an earlier one
-    print("| phi | method | max_displacement | seeds | steps/strain | solves/step | eta | eta_rot | Z |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for (phi, method, md), by_seed in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] != "explicit", kv[0][1], -kv[0][2])):
+        groups[(r["phi"], r["torque"], r["method"], r["md"])][r["seed"]] = r  # a later run of a seed replaces an earlier one
+    print("| phi | T~_A | method | max_displacement | seeds | steps/strain | solves/step | eta | eta_rot | Z |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for (phi, torque, method, md), by_seed in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2] != "explicit", kv[0][2], -kv[0][3])):
         rs = [by_seed[s] for s in sorted(by_seed)]
         sps = np.mean([r["steps_per_strain"] for r in rs])
         solves = 2.0 * (1.0 + np.mean([r.get("extra_solves_per_step", 0.0) for r in rs]))
         cells = []
         for q in ("eta", "eta_rot", "Z"):
             v, e = combine([r[q] for r in rs], [r[q + "_err"] for r in rs])
-            cells.append(f"{v:.3f} +- {e:.3f}")
-        print(f"| {phi:g} | {method} | {md:g} | {','.join(str(r['seed']) for r in rs)} | {sps:.0f} | {solves:.1f} | "
+            cells.append(f"{v:.4g} +- {e:.2g}")
+        print(f"| {phi:g} | {torque:g} | {method} | {md:g} | {','.join(str(r['seed']) for r in rs)} | {sps:.0f} | {solves:.1f} | "
               + " | ".join(cells) + " |")
     if "--seeds" in argv:
         print()
-        print("| phi | method | max_displacement | seed | steps/strain | eta | eta_rot | Z |")
-        print("|---|---|---|---|---|---|---|---|")
-        for (phi, method, md), by_seed in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] != "explicit", kv[0][1], -kv[0][2])):
+        print("| phi | T~_A | method | max_displacement | seed | steps/strain | eta | eta_rot | Z |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        for (phi, torque, method, md), by_seed in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2] != "explicit", kv[0][2], -kv[0][3])):
             for s in sorted(by_seed):
                 r = by_seed[s]
-                print(f"| {phi:g} | {method} | {md:g} | {s} | {r['steps_per_strain']:.0f} | {r['eta']:.3f} +- {r['eta_err']:.3f} | "
+                print(f"| {phi:g} | {torque:g} | {method} | {md:g} | {s} | {r['steps_per_strain']:.0f} | {r['eta']:.3f} +- {r['eta_err']:.3f} | "
                       f"{r['eta_rot']:.3f} +- {r['eta_rot_err']:.3f} | {r['Z']:.3f} +- {r['Z_err']:.3f} |")
 
 
