@@ -293,9 +293,9 @@ class NormalContact(Interaction):
         dashpots) no bound is set, except for the study's dashpot with ``relaxation_time``
         t_n > 0 (:meth:`dashpot_rate`), which by design lets an overlap relax in ~t_n. The
         normal springs then relax far slower (k_n against the pair's normal resistance, ~1/delta:
-        lambda dt <= 0.5 at the default step), but a sticking contact's tangential spring does
+        lambda dt <= 0.6 at the default step), but a sticking contact's tangential spring does
         not: the resistance to slip is only logarithmic, and its relaxation rate is ~0.6 k_t
-        (4e4-7e4 at the automatic stiffness, lambda dt 20-50 at the default step;
+        (4e4-7e4 at the automatic stiffness, lambda dt 19-38 at the default step;
         benchmarks/work_precision/resolved_friction.md). A bound on it would take 10-50x the
         steps; the slip bound instead holds the stretch's chatter to ``max_displacement`` per
         step, which keeps phi <= 0.5 converged but not phi 0.7 (that note)."""
