@@ -157,16 +157,15 @@ def rate(which, torque, phi, md, overrides):
         dt = (sim.state.strain - s0) / (sim.steps_run - n0)  # unit shear rate: time = strain
         lam = jacobian_rates(sim)
         big = lam[np.argmax(np.abs(lam))]
-        ctx = sim.context()
-        z = 2.0 * int(np.sum(ctx.dist - ctx.radius[ctx.pi] - ctx.radius[ctx.pj] < 0.0)) / sim.state.n
-        kn = float(np.mean(c.kn)) if np.ndim(c.kn) else float(c.kn)
+        z = c.log(sim.context())["Z"]  # 2 x (pairs with h < 0) / N, as slip_bound.py counts it
+        kn = float(np.mean(c.kn))
         print(f"{which} T~_A {torque:g} phi {phi} md {md:g} {' '.join(overrides)} strain {sim.state.strain:.2f}: "
               f"dt {dt:.2e} k_n {kn:.3g} Z {z:.3f} |lambda|max {abs(big):.3g} (Re {big.real:.3g}, Im {big.imag:.3g})"
               f" lambda dt {abs(big) * dt:.3f}  top {np.sort(np.abs(lam))[::-1].round(0)}", flush=True)
         lt, nstick = tangential_rates(sim, c)
         if lt.size:
             bt = lt[np.argmax(np.abs(lt))]
-            kt = float(np.mean(c.kt)) if np.ndim(c.kt) else float(c.kt)
+            kt = float(np.mean(c.kt))
             print(f"    tangential, {nstick} sticking contacts, k_t {kt:.3g}: |lambda|max {abs(bt):.3g} (Re {bt.real:.3g}) "
                   f"lambda dt {abs(bt) * dt:.3f}  top {np.sort(np.abs(lt))[::-1].round(0)}", flush=True)
 
