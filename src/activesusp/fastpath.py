@@ -154,7 +154,7 @@ class FusedContactSteps:
         diag = self._parts[1][3]
         if not self.pairs:
             e3, ei = np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64)
-            law = K.PairLaw(False, False, 0.0, 0.0, False, False, 0.0, 0.0, 0.0, 0.0, False, diag, 0.0, 0, 0.0)
+            law = K.PairLaw(False, False, 0.0, 0.0, False, False, 0.0, 0.0, 0.0, 0.0, False, diag, 0.0, 0, 0.0, False)
             fac = K.Factor(ei, ei, ei, ei, ei, ei, ei, ei, ei, ei, ei, e3, e3, e3, e3, e3, np.zeros((0, 3)),
                            np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros((0, N_FACTORS)))
             return law, fac
@@ -176,7 +176,7 @@ class FusedContactSteps:
                         float(c.spec.relaxation_time) if jo else 0.0,
                         float(c.spec.relaxation_time_tan) if jo else 0.0, float(cn0), float(ct0), bool(c.scaled),
                         diag, float(self.sim.solver.check_tol), self._reuse_limit(self._factor[3]),
-                        float(getattr(self.sim.solver, "REUSE_RTOL", 0.0)))
+                        float(getattr(self.sim.solver, "REUSE_RTOL", 0.0)), bool(getattr(c, "implicit", False)))
         return law, self._factor[1]
 
     def _next_breakpoints(self, st) -> tuple[float, float]:
@@ -236,6 +236,10 @@ class FusedContactSteps:
         else:
             stretch = np.zeros((ctx.pi.shape[0], 2))
             mu, target_stretch = math.inf, 1.0
+        implicit = bool(getattr(c, "implicit", False))
+        # the implicit springs' lagged Coulomb set and dashpot step (FrictionalContact.sliding, implicit_dt)
+        sliding = np.array(c.sliding(ctx), dtype=np.int8, copy=True) if implicit else np.zeros(0, dtype=np.int8)
+        dt_last = np.array([c.implicit_dt() if implicit else 0.0])
         new = copy.copy(st)  # the kernel writes these in place: never the arrays of st
         new.pos = np.array(st.pos, dtype=np.float64, copy=True)
         new.image = np.array(st.image, dtype=np.int64, copy=True)
@@ -254,7 +258,7 @@ class FusedContactSteps:
             K.Particles(new.pos, new.image, new.angle, new.vel, new.omega, delta, h),
             K.OneBody(st.radius, F0, T0, drag, float(ctx.rate), self.extension),
             K.Contact(ctx.pi, ctx.pj, stretch, k, self.frictional, mu, c.spec.stiffness == "auto",
-                      float(c.target_overlap), target_stretch, float(c.kn_floor(ctx))),
+                      float(c.target_overlap), target_stretch, float(c.kn_floor(ctx)), sliding, dt_last),
             K.ListReference(nl.reference_positions, nl.reference_cell_inverse, float(nl.cutoff + nl.skin),
                             float(nl.skin)),
             K.StepControl(float(integ.dt or 0.0), float(integ.max_displacement), float(integ.dt_min),
@@ -278,7 +282,9 @@ class FusedContactSteps:
             return 0, stop
         new.box = Box(h)
         new.time, new.strain, new.step = float(clock[0]), float(clock[1]), int(step[0])
-        c.commit_history(ctx, stretch)  # a new array (histories are replaced, never written)
+        c.commit_history(ctx, stretch, float(dt_last[0]))  # a new array (histories are replaced, never written)
+        if implicit:
+            ex[f"{c.name}.sliding"] = sliding
         sim.state = new
         sim.delta = delta
         sim.steps_run += done

@@ -140,6 +140,7 @@ class Stepper:
         st = self.sim.state
         ctx = self.sim.context()
         delta = self.sim.solve_velocities(ctx, self.sim.delta)
+        self._after_solve(ctx, delta)
         dt, landing = self._choose_dt(ctx, delta, remaining)
         ctx.dt = dt
         if self.sim.integrator.integrator == "pc":
@@ -159,6 +160,11 @@ class Stepper:
         self.sim.delta = delta
         self.sim.steps_run += 1
 
+    def _after_solve(self, ctx, delta):
+        """The interactions' ``after_solve`` (state the next solve takes from this one)."""
+        for inter in self.sim.interactions:
+            inter.after_solve(ctx, delta)
+
     def _predict(self, st, ctx, delta, dt, landing):
         """The predictor: Euler to the end of the step and a solve there (state restored)."""
         saved = [inter.save_state() if inter.stateful else None for inter in self.sim.interactions]
@@ -171,6 +177,7 @@ class Stepper:
                 if inter.stateful:
                     inter.advance(ctx, ctx_p, delta, dt)
             delta_p = self.sim.solve_velocities(ctx_p, delta, reuse=True)
+            self._after_solve(ctx_p, delta_p)
         finally:
             for inter, sv in zip(self.sim.interactions, saved):
                 if inter.stateful:

@@ -406,3 +406,79 @@ def test_jo_dashpot_equals_lubrication_at_contact_for_equal_spheres():
         np.testing.assert_allclose(res[1][0], res[0][0], rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(res[1][1], res[0][1], rtol=0, atol=1e-6)
         np.testing.assert_allclose(res[1][2], res[0][2], rtol=0, atol=1e-6)
+
+
+# --- implicit tangential springs (tangential_springs = "implicit") -----------------------------
+
+
+@pytest.mark.parametrize("mu, scaled", [(1.0, False), (0.4, True), (np.inf, True)])
+def test_implicit_tangential_kernels_match_reference(system, mu, scaled):
+    s = system
+    N, P = s["radius"].size, s["pi"].size
+    g = (s["pi"], s["pj"], s["rij"], s["dist"], s["radius"], s["stretch"])
+    sliding = (s["rng"].random(P) < (0.4 if np.isfinite(mu) else 0.0)).astype(np.int8)
+    kn, kt, dt = 900.0, 450.0, 2e-3
+    blocks, F, T = np.zeros((P, 6, 6)), np.zeros((N, 2)), np.zeros(N)
+    K.implicit_tangential_blocks(*g, sliding, kn, kt, mu, dt, scaled, s["L"], blocks, F, T)
+    Br, Fr, Tr = R.implicit_tangential_blocks(*g, sliding, kn, kt, mu, dt, s["L"], scaled)
+    np.testing.assert_allclose(blocks, Br, rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(F, Fr, rtol=1e-12, atol=1e-11)
+    np.testing.assert_allclose(T, Tr, rtol=1e-12, atol=1e-11)
+    # the block is the dashpot c b_t b_t^T of the sticking contacts: symmetric, rank one, PSD
+    on = s["dist"] - s["radius"][s["pi"]] - s["radius"][s["pj"]] < 0
+    for p in range(P):
+        if not on[p] or sliding[p]:
+            assert np.all(blocks[p] == 0.0)
+            continue
+        ev = np.linalg.eigvalsh(blocks[p])
+        assert ev.min() >= -1e-12 * ev.max() and np.sum(ev > 1e-9 * ev.max()) == 1
+    f, t = K.implicit_tangential_pair_forces(*g, sliding, kn, kt, mu, dt, scaled, s["L"], s["delta"])
+    law = R.implicit_tangential_law(*g, sliding, kn, kt, mu, dt, s["L"], s["delta"], scaled)
+    np.testing.assert_allclose(f, law[:, 0:2], rtol=1e-11, atol=1e-11)
+    np.testing.assert_allclose(t, law[:, [2, 5]], rtol=1e-11, atol=1e-11)
+    got = sliding.copy()
+    K.update_sliding(s["pi"], s["pj"], s["rij"], s["dist"], s["radius"], s["stretch"], got, s["delta"], s["L"], dt,
+                     kn, kt, mu)
+    want = R.update_sliding(s["pi"], s["pj"], s["rij"], s["dist"], s["radius"], s["stretch"], sliding, s["delta"],
+                            s["L"], dt, kn, kt, mu)
+    np.testing.assert_array_equal(got != 0, want)
+    if not np.isfinite(mu):
+        assert not got.any()
+
+
+def test_implicit_force_is_the_spring_force_of_the_advanced_stretch(system):
+    """Backward Euler, exactly: at a fixed geometry the implicit term of a sticking contact below
+    the Coulomb bound is k_t times the stretch increment the step integrates from the same slip,
+    k_t (advance_stretch(xi, Delta, dt) - xi); and the force on a sliding one brings its spring to
+    mu k_n |h| along its stretch."""
+    s = system
+    P = s["pi"].size
+    g = (s["pi"], s["pj"], s["rij"], s["dist"], s["radius"], s["stretch"])
+    kn, kt, dt = 900.0, 450.0, 1e-4
+    stick = np.zeros(P, dtype=np.int8)
+    f, t = K.implicit_tangential_pair_forces(*g, stick, kn, kt, np.inf, dt, False, s["L"], s["delta"])
+    new = np.empty((P, 2))
+    K.advance_stretch(s["pi"], s["pj"], s["rij"], s["dist"], s["rij"], s["dist"], s["radius"], s["stretch"],
+                      s["delta"], s["L"], dt, kn, kt, np.inf, new)
+    on = s["dist"] - s["radius"][s["pi"]] - s["radius"][s["pj"]] < 0
+    np.testing.assert_allclose(f[on], kt * (new - s["stretch"])[on], rtol=1e-9, atol=1e-12)
+    # torques a_i n x F and a_j n x F
+    n = s["rij"] / s["dist"][:, None]
+    tq = n[:, 0] * f[:, 1] - n[:, 1] * f[:, 0]
+    np.testing.assert_allclose(t, np.stack([s["radius"][s["pi"]] * tq, s["radius"][s["pj"]] * tq], 1), atol=1e-12)
+    slide = np.ones(P, dtype=np.int8)
+    mu = 0.3
+    f, _ = K.implicit_tangential_pair_forces(*g, slide, kn, kt, mu, dt, False, s["L"], s["delta"])
+    h = s["dist"] - s["radius"][s["pi"]] - s["radius"][s["pj"]]
+    total = f + kt * s["stretch"]
+    np.testing.assert_allclose(np.hypot(total[on, 0], total[on, 1]), mu * kn * (-h[on]), rtol=1e-12)
+    assert np.all(np.einsum("pa,pa->p", total, s["stretch"])[on] >= 0.0)
+
+
+def test_update_sliding_is_a_no_op_without_a_step(system):
+    s = system
+    sl = (s["rng"].random(s["pi"].size) < 0.5).astype(np.int8)
+    got = sl.copy()
+    K.update_sliding(s["pi"], s["pj"], s["rij"], s["dist"], s["radius"], s["stretch"], got, s["delta"], s["L"], 0.0,
+                     900.0, 450.0, 0.3)
+    np.testing.assert_array_equal(got, sl)

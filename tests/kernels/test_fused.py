@@ -67,6 +67,9 @@ def assert_same_state(a, b, contact):
         ka, kb = sa.extra[f"{contact}.keys"], sb.extra[f"{contact}.keys"]
         np.testing.assert_array_equal(ka, kb)
         np.testing.assert_allclose(sa.extra[f"{contact}.stretch"], sb.extra[f"{contact}.stretch"], rtol=0, atol=ATOL)
+        if f"{contact}.sliding" in sb.extra:  # the implicit springs' lagged Coulomb set and dashpot step
+            np.testing.assert_array_equal(sa.extra[f"{contact}.sliding"], sb.extra[f"{contact}.sliding"])
+            assert sa.extra[f"{contact}.dt"][0] == pytest.approx(sb.extra[f"{contact}.dt"][0], rel=1e-10)
 
 
 CASES = {
@@ -97,6 +100,15 @@ LUBRICATED = {
     "the study's dashpot without lubrication": dict(contact="frictional_contact", mu=1.0, **STUDY),
     "lubricated, the study's model, no slip bound": dict(contact="frictional_contact", mu=1.0, lubrication={},
                                                          run={"slip_bound": False}, **STUDY),
+    # the implicit tangential springs (tangential_springs = "implicit"): the lagged Coulomb set and the
+    # dashpot k_t dt in the assembled matrix; phi 0.7 with mu 1 has contacts sliding and sticking again
+    "implicit springs, the study's model, dense phi=0.7": dict(contact="frictional_contact", mu=1.0, lubrication={},
+                                                              phi=0.7, tangential_springs="implicit", **STUDY),
+    "implicit springs, lubricated, mu=0.3, bidisperse": dict(contact="frictional_contact", mu=0.3, lubrication={},
+                                                             radii=[1.0, 1.4], tangential_springs="implicit"),
+    "implicit springs, the study's model, planar extension": dict(contact="frictional_contact", mu=1.0,
+                                                                  lubrication={}, flow="planar_extension",
+                                                                  tangential_springs="implicit", **STUDY),
 }
 CASES["friction mu=0.3, no slip bound"] = dict(contact="frictional_contact", mu=0.3, run={"slip_bound": False})
 #: planar extension (Kraynik-Reinelt cells; strain 1 crosses one period, 0.962: a reduction)

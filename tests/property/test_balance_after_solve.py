@@ -172,3 +172,40 @@ def test_an_isolated_particle_spins_at_the_single_rotor_value(c):
     T_A = c["torque"] * c["rate"]
     np.testing.assert_allclose(delta[free, :2], 0.0, atol=1e-12 * max(1.0, abs(T_A)))
     np.testing.assert_allclose(delta[free, 2], T_A / (4.0 / 3.0 * a[free] ** 3), rtol=1e-12, atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cases(), st.floats(1e-5, 1e-2), st.floats(0.05, 2.0), st.floats(0.0, 1.0))
+def test_the_implicit_tangential_springs_balance_every_particle(c, dt, mu, frac_sliding):
+    """The same balance with tangential_springs = "implicit": the sticking contacts' dashpot
+    k_t dt and the sliding contacts' Coulomb force (a random lagged set, random dt) are pair
+    forces of the contact (``pair_forces_and_torques``), and with the drag and the active torque
+    they leave every particle force- and torque-free."""
+    c = dict(c, frictional=True, gn=max(c["gn"], 0.5))  # pair resistance: the normal dashpot
+    sim0, _ = make_simulation(c)
+    contact = FrictionalContact(kn=c["kn"], kt=c["kt"], gamma_n=c["gn"], gamma_t=c["gt"], stiffness="fixed", mu=mu,
+                                tangential_springs="implicit")
+    state = sim0.state
+    rng = np.random.default_rng(c["seed"] + 1)
+    state.extra["frictional_contact.dt"] = np.array([dt])
+    sim = Simulation(state, SimpleShear(rate=c["rate"]), [StokesDrag(), contact, ActiveTorque(torque=c["torque"])])
+    ctx = sim.context()
+    contact.sliding(ctx)[:] = rng.random(ctx.pi.shape[0]) < frac_sliding
+    delta = sim.solve_velocities(ctx)
+    n = ctx.n
+    a = ctx.radius
+    D = delta.reshape(n, 3)
+    F_S = -a[:, None] * D[:, :2]
+    T_S = -(4.0 / 3.0) * a**3 * D[:, 2]
+    f, tij = contact.pair_forces_and_torques(ctx, delta)
+    F_C, T_C = np.zeros((n, 2)), np.zeros(n)
+    np.add.at(F_C, ctx.pi, f)
+    np.add.at(F_C, ctx.pj, -f)
+    np.add.at(T_C, ctx.pi, tij[:, 0])
+    np.add.at(T_C, ctx.pj, tij[:, 1])
+    T_A = c["torque"] * c["rate"]
+    scale = max(1.0, abs(T_A), float(np.abs(f).max(initial=0.0)), float(np.abs(tij).max(initial=0.0)),
+                float(np.abs(F_S).max()), float(np.abs(T_S).max()))
+    tol = 1e-9 * scale
+    np.testing.assert_allclose(F_S + F_C, 0.0, rtol=0, atol=tol)
+    np.testing.assert_allclose(T_S + T_C + T_A, 0.0, rtol=0, atol=tol)

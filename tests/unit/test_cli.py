@@ -84,10 +84,14 @@ def test_run_directory_contents(tmp_path, scene_file):
     assert data["strain"][-1] == pytest.approx(0.2)
 
 
-def test_resume_reproduces_uninterrupted_run(tmp_path, scene_file):
+@pytest.mark.parametrize("extra", [[], ["--set", "system.phi=0.55", "--set",
+                                          "interactions.frictional_contact.tangential_springs='implicit'"]],
+                         ids=["explicit", "implicit springs"])
+def test_resume_reproduces_uninterrupted_run(tmp_path, scene_file, extra):
+    """(The implicit springs' lagged Coulomb set and dashpot step are checkpointed with the stretch.)"""
     a, b = tmp_path / "a", tmp_path / "b"
     # a fixed step that divides the first leg, so both runs take the very same steps
-    common = ["--set", "system.n=40", "--set", "system.phi=0.3", "--set", "run.dt=0.0005", "--quiet"]
+    common = ["--set", "system.n=40", "--set", "system.phi=0.3", "--set", "run.dt=0.0005", "--quiet"] + extra
     assert main(["run", str(scene_file), "-o", str(a), "--set", "run.strain=0.4"] + common) == EXIT_OK
     assert main(["run", str(scene_file), "-o", str(b), "--set", "run.strain=0.2"] + common) == EXIT_OK
     assert main(["resume", str(b), "--strain", "0.4", "--quiet"]) == EXIT_OK

@@ -53,6 +53,8 @@ def test_overrides_by_dotted_path():
         ("output.log_every=-1", r"output\.log_every=-1.0 must be a non-negative"),
         ("run.solver='magic'", r"run\.solver='magic' must be one of"),
         ("interactions.active_torque.torque=true", r"interactions.active_torque.torque must be a number or a protocol table"),
+        ("interactions.frictional_contact.tangential_springs='implict'",
+         r"interactions\.frictional_contact\.tangential_springs='implict' must be one of 'explicit', 'implicit'"),
     ],
 )
 def test_bad_input_names_the_field(override, match):
@@ -68,3 +70,13 @@ def test_unknown_table():
 def test_invalid_toml():
     with pytest.raises(SceneError, match="not valid TOML"):
         Scene.from_toml("[system\nn=")
+
+
+def test_implicit_tangential_springs_need_pair_resistance():
+    """The implicit springs are a dashpot in the pair blocks: a contact-only scene is refused
+    when the simulation is built (before any step), naming the field and the fixes."""
+    sc = Scene.from_dict({"system": {"n": 40, "phi": 0.5}, "flow": {"kind": "simple_shear", "rate": 1.0},
+                          "interactions": {"stokes_drag": {}, "frictional_contact": {"mu": 1.0, "tangential_springs": "implicit"}},
+                          "run": {"strain": 0.1}})
+    with pytest.raises(SceneError, match=r"tangential_springs='implicit' needs pair resistance.*lubrication"):
+        sc.build_simulation()

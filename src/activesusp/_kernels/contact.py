@@ -689,3 +689,154 @@ def jo_dashpot_pair_forces(pi, pj, rij, dist, radius, cn, ct, L, delta):
         tij[p, 0] = ti
         tij[p, 1] = tj
     return fij, tij
+
+
+# --- implicit tangential springs (FrictionalContactSpec.tangential_springs = "implicit") -----
+#
+# The explicit step gives a sticking contact the spring force k_t xi of the stretch at the
+# solve; its relaxation rate ~0.63 k_t is 20-60 times faster than the step resolves
+# (benchmarks/work_precision/resolved_friction.md). Backward Euler for the spring over a step dt,
+# k_t (xi + dt u_t t), is the explicit force plus a dashpot c = k_t dt on the slip u_t = b_t . V
+# + t . L r - (a_i + a_j) Omega_inf (module docstring): the pair block c b_t b_t^T and the
+# right-hand side -c b_t (t . L r - (a_i + a_j) Omega_inf). A sliding contact instead gets the
+# Coulomb force mu k_n |h| sign(s) t (s = xi . t), i.e. the spring force plus the correction
+# g = mu k_n |h| sign(s) - k_t s along t. Which contacts slide is lagged by one solve: after each
+# solve of the step (the predictor's included) a sticking contact slides if its implicit stretch
+# xi + dt u_t t would exceed the Coulomb bound (backward Euler's trial), a sliding one sticks
+# again when its slip reverses (sign(s) u_t <= 0); new contacts stick
+# (benchmarks/work_precision/implicit_tangential.md, "implicit_lagged"). The generalized force
+# of a term g along t on the pair is -g b_t: g t on i, -g t on j, torques a_i g, a_j g.
+
+#: a contact whose stretch is at least this fraction of the Coulomb bound starts sliding when
+#: the implicit springs are switched on with no lagged set (a new run, an explicit checkpoint)
+STICK_FRACTION = 0.99
+
+
+@njit(cache=True)
+def _implicit_pair(p, pi, pj, rij, dist, radius, stretch, sliding, kn, kt, mu, dt, scaled, L):
+    """``(i, j, ai, aj, nx, ny, c, g)`` of a pair in contact: ``c`` the dashpot ``k_t dt`` of a
+    sticking contact (0 for a sliding one), ``g`` the right-hand side's force on i along t
+    (sticking: ``c (t . L r - (a_i + a_j) Omega_inf)``; sliding: the Coulomb correction)."""
+    i = pi[p]
+    j = pj[p]
+    ai = radius[i]
+    aj = radius[j]
+    d = dist[p]
+    h = d - ai - aj
+    nx = rij[p, 0] / d
+    ny = rij[p, 1] / d
+    tx = -ny
+    ty = nx
+    knp, ktp = pair_stiffness(kn, kt, ai, aj, scaled)
+    if sliding[p] != 0:
+        s = stretch[p, 0] * tx + stretch[p, 1] * ty
+        sg = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+        return i, j, ai, aj, nx, ny, 0.0, mu * knp * (-h) * sg - ktp * s
+    c = ktp * dt
+    omega_inf = 0.5 * (L[1, 0] - L[0, 1])
+    lrx = L[0, 0] * rij[p, 0] + L[0, 1] * rij[p, 1]
+    lry = L[1, 0] * rij[p, 0] + L[1, 1] * rij[p, 1]
+    u_aff = tx * lrx + ty * lry - (ai + aj) * omega_inf
+    return i, j, ai, aj, nx, ny, c, c * u_aff
+
+
+@njit(cache=True)
+def _implicit_tangential(pi, pj, rij, dist, radius, stretch, sliding, kn, kt, mu, dt, scaled, L, blocks, F, T,
+                         assembled, pinv, pslot, pflip, Adiag, Ax):
+    for p in range(pi.shape[0]):
+        if dist[p] - radius[pi[p]] - radius[pj[p]] >= 0.0:
+            continue
+        i, j, ai, aj, nx, ny, c, g = _implicit_pair(p, pi, pj, rij, dist, radius, stretch, sliding, kn, kt, mu, dt,
+                                                    scaled, L)
+        if c != 0.0:  # the block c b_t b_t^T: a tangential dashpot (lubrication._block's Y^A, Y^B, Y^C terms)
+            if assembled:
+                _block_into(0.0, c, c * ai, c * aj, c * ai * ai, c * aj * aj, c * ai * aj, nx, ny, Adiag, Ax, pinv[i],
+                            pinv[j], pslot[p], pflip[p])
+            else:
+                _block(0.0, c, c * ai, c * aj, c * ai * ai, c * aj * aj, c * ai * aj, nx, ny, blocks[p])
+        F[i, 0] -= g * ny
+        F[i, 1] += g * nx
+        F[j, 0] += g * ny
+        F[j, 1] -= g * nx
+        T[i] += ai * g
+        T[j] += aj * g
+
+
+@njit(cache=True)
+def implicit_tangential_blocks(pi, pj, rij, dist, radius, stretch, sliding, kn, kt, mu, dt, scaled, L, blocks, F, T):
+    """Add the implicit tangential springs of the pairs in contact (h < 0; the block comment
+    above): the sticking contacts' dashpot ``c = k_t dt`` (``k_t abar dt`` when ``scaled``) as
+    the pair block ``c b_t b_t^T`` with its affine right-hand side, the sliding contacts'
+    Coulomb correction ``(mu k_n |h| sign(s) - k_t s) t`` on i (its opposite on j, torques
+    ``a_i g``, ``a_j g``).
+
+    Arguments: pi, pj, rij, dist, radius, stretch as in :func:`contact_springs`; sliding (P,)
+    int8 (1: the contact slides in this solve); kn, kt, mu the contact law; dt the dashpot's
+    step; L (2, 2); blocks (P, 6, 6), F (N, 2), T (N,) accumulated in place."""
+    e = np.empty(0, dtype=np.int64)
+    _implicit_tangential(pi, pj, rij, dist, radius, stretch, sliding, kn, kt, mu, dt, scaled, L, blocks, F, T, False,
+                         e, e, e, blocks[:0, :3, :3], blocks[:0, :3, :3])
+
+
+@njit(cache=True)
+def implicit_tangential_assembled(pi, pj, rij, dist, radius, stretch, sliding, kn, kt, mu, dt, scaled, L, pinv, pslot,
+                                  pflip, Adiag, Ax, F, T):
+    """:func:`implicit_tangential_blocks` adding each pair block straight into the permuted
+    block matrix (``_kernels.lubrication.lubrication_assembled`` explains the arguments)."""
+    _implicit_tangential(pi, pj, rij, dist, radius, stretch, sliding, kn, kt, mu, dt, scaled, L,
+                         np.empty((0, 6, 6)), F, T, True, pinv, pslot, pflip, Adiag, Ax)
+
+
+@njit(cache=True)
+def implicit_tangential_pair_forces(pi, pj, rij, dist, radius, stretch, sliding, kn, kt, mu, dt, scaled, L, delta):
+    """Per pair the force on i along t of the implicit tangential terms for the solved
+    ``delta`` (3N,) and the torques (T_i, T_j): ``c u_t t`` (sticking; u_t the lab-frame slip,
+    :func:`_slip_velocity`) or ``g t`` (sliding); zero out of contact. Returns (fij, tij), (P, 2)
+    each."""
+    P = pi.shape[0]
+    fij = np.zeros((P, 2))
+    tij = np.zeros((P, 2))
+    for p in range(P):
+        if dist[p] - radius[pi[p]] - radius[pj[p]] >= 0.0:
+            continue
+        i, j, ai, aj, nx, ny, c, g = _implicit_pair(p, pi, pj, rij, dist, radius, stretch, sliding, kn, kt, mu, dt,
+                                                    scaled, L)
+        if c != 0.0:
+            _, ut = _slip_velocity(i, j, rij[p, 0], rij[p, 1], nx, ny, ai, aj, delta, L)
+            g = c * ut
+        fij[p, 0] = -g * ny
+        fij[p, 1] = g * nx
+        tij[p, 0] = ai * g
+        tij[p, 1] = aj * g
+    return fij, tij
+
+
+@njit(cache=True)
+def update_sliding(pi, pj, rij, dist, radius, stretch, sliding, delta, L, dt, kn, kt, mu):
+    """The lagged Coulomb set after a solve (in place; nothing when ``dt <= 0``): a pair in
+    contact that sticks slides from the next solve on if ``k_t |xi + dt u_t t| > mu k_n |h|``
+    (the backward-Euler trial stretch of this solve's slip ``u_t``); one that slides goes on
+    sliding while ``sign(xi . t) u_t > 0`` (the slip goes the way the bound's force resists);
+    a pair out of contact sticks. With an infinite ``mu`` nothing slides."""
+    if not dt > 0.0:
+        return
+    for p in range(pi.shape[0]):
+        i = pi[p]
+        j = pj[p]
+        ai = radius[i]
+        aj = radius[j]
+        d = dist[p]
+        h = d - ai - aj
+        if h >= 0.0 or not math.isfinite(mu):
+            sliding[p] = 0
+            continue
+        nx = rij[p, 0] / d
+        ny = rij[p, 1] / d
+        _, ut = _slip_velocity(i, j, rij[p, 0], rij[p, 1], nx, ny, ai, aj, delta, L)
+        if sliding[p] != 0:
+            s = -stretch[p, 0] * ny + stretch[p, 1] * nx
+            sliding[p] = 1 if (s > 0.0 and ut > 0.0) or (s < 0.0 and ut < 0.0) else 0
+        else:
+            ex = stretch[p, 0] - dt * ut * ny
+            ey = stretch[p, 1] + dt * ut * nx
+            sliding[p] = 1 if kt * math.sqrt(ex * ex + ey * ey) > mu * kn * (-h) else 0

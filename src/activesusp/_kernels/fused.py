@@ -50,7 +50,7 @@ from .cells import norm2 as _norm2
 from .cells import pair_geometry, reduced_basis, wrapped_displacement2
 from .blockldl import assembled_matvec, block_factor, block_pcg, block_solve, start_assembly
 from .contact import (adapted_stiffness, advance_stretch, contact_springs, contact_stats, dashpot_rate, heun_stretch,
-                      jo_dashpot_assembled, max_slip_speed, spring_rate)
+                      implicit_tangential_assembled, jo_dashpot_assembled, max_slip_speed, spring_rate, update_sliding)
 from .lubrication import lubrication_assembled
 
 STOP_BUDGET, STOP_GENERIC, STOP_TARGET, STOP_DUE = 0, 1, 2, 3
@@ -137,10 +137,13 @@ def _solve(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, delta, F, T
 
 
 @njit(cache=True)
-def _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L, delta, F, T, reuse=0, counts=None):
+def _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L, delta, F, T, reuse=0, counts=None,
+                 sliding=None, mu=math.inf, dt_c=0.0):
     """The sparse solve of a lubricated scene (Simulation.solve_velocities with the blockldl
     backend): pair blocks of the lubrication and of the study's contact dashpot with their
-    affine right-hand side, the springs, the constant part, the block LDL^T and its residual
+    affine right-hand side, with ``law.implicit`` the implicit tangential springs (the lagged
+    Coulomb set ``sliding``, the contact's ``mu``, the dashpot's step ``dt_c``;
+    FrictionalContact.resistance), the springs, the constant part, the block LDL^T and its residual
     check. ``F``, ``T`` zeroed work arrays (left zeroed). Returns (a valid solve, the largest
     |Delta_U|); not valid: a non-finite value, a pivot block not positive definite or a
     residual above ``law.check_tol`` (the generic step then raises the diagnostic).
@@ -159,6 +162,9 @@ def _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L
         ct = 6.0 * kt * law.t_t if law.t_t > 0.0 else law.ct0
         jo_dashpot_assembled(pi, pj, rij, dist, radius, cn, ct, L, fac.pinv, fac.pslot, fac.pflip, fac.Adiag, fac.Ax,
                              F, T)
+    if law.implicit:
+        implicit_tangential_assembled(pi, pj, rij, dist, radius, stretch, sliding, kn, kt, mu, dt_c, law.scaled, L,
+                                      fac.pinv, fac.pslot, fac.pflip, fac.Adiag, fac.Ax, F, T)
     contact_springs(pi, pj, rij, dist, radius, stretch, kn, kt, F, T, np.empty(0), np.empty((0, 2)), law.scaled)
     b = fac.b
     bn = 0.0
@@ -223,13 +229,18 @@ def _sum_sq(x):
 
 
 @njit(cache=True)
-def _solve_any(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, law, fac, L, delta, F, T, reuse=0,
-               counts=None):
+def _solve_any(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, law, fac, L, delta, F, T, sliding, mu, dt_c,
+               reuse=0, counts=None):
     """The step's solve: the diagonal one of a contact scene, or the sparse one (``law.on``;
-    ``reuse``: the predictor's, see :func:`_solve_pairs`)."""
+    ``reuse``: the predictor's; ``sliding``, ``mu``, ``dt_c``: the implicit springs'; see
+    :func:`_solve_pairs`). With ``law.implicit`` a valid solve updates the lagged Coulomb set
+    (FrictionalContact.after_solve)."""
     if law.on:
-        return _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L, delta, F, T, reuse,
-                            counts)
+        ok, m = _solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L, delta, F, T, reuse,
+                             counts, sliding, mu, dt_c)
+        if ok and law.implicit:
+            update_sliding(pi, pj, rij, dist, radius, stretch, sliding, delta, L, dt_c, kn, kt, mu)
+        return ok, m
     return _solve(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, delta, F, T)
 
 
@@ -310,7 +321,10 @@ Particles = namedtuple("Particles", "pos image angle vel omega delta h")
 OneBody = namedtuple("OneBody", "radius F0 T0 drag rate extension")
 #: the contact law: the pairs pi, pj (P,), stretch (P, 2) aligned with them (updated in place),
 #: k (2,) = (k_n, k_t) (updated in place), frictional, mu, auto, the targets, floor (k_n's bound)
-Contact = namedtuple("Contact", "pi pj stretch k frictional mu auto target_overlap target_stretch floor")
+#: with the implicit tangential springs (PairLaw.implicit) sliding (P,) int8 the lagged Coulomb set (updated in
+#: place) and dt_last (1,) the step that made the state (the dashpot's k_t dt at the start of a step; updated)
+Contact = namedtuple("Contact", "pi pj stretch k frictional mu auto target_overlap target_stretch floor sliding "
+                                "dt_last")
 #: the neighbour list's reference: s0 (N, 2) fractional positions and h0inv (2, 2) at the last
 #: build, r_list = cutoff + skin, skin
 ListReference = namedtuple("ListReference", "s0 h0inv r_list skin")
@@ -331,7 +345,7 @@ Report = namedtuple("Report", "prev_pos prev_h prev_clock out_i out_f")
 #: residual bound of DirectSolver, reuse / reuse_rtol the predictor's CG iterations with the
 #: start's factor (0: factor it) and their tolerance (DirectSolver reuse, REUSE_RTOL)
 PairLaw = namedtuple("PairLaw", "on lub delta xi_max skip_contact jo t_n t_t cn0 ct0 scaled diag check_tol reuse "
-                                "reuse_rtol")
+                                "reuse_rtol implicit")
 #: the block factorization of the listed pairs (solve.BlockSymbolic: its analysis, the slot of
 #: each pair in the permuted matrix, and work arrays) with b and r (3N,) work arrays, and the
 #: pairs' lubrication radius factors (P, 17) (_kernels.lubrication.pair_radius_factors:
@@ -368,10 +382,13 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
     """
     pos, image, angle, vel, omega, delta_out, h_io = particles
     radius, F0, T0, drag, rate, extension = one_body
-    pi, pj, stretch_io, k_io, frictional, mu, auto, target_overlap, target_stretch, floor = contact
+    pi, pj, stretch_io, k_io, frictional, mu, auto, target_overlap, target_stretch, floor, sliding, dt_last = contact
     s0_list, h0inv_list, r_list, skin = reference
     dt_fixed, max_displacement, dt_min, dt_max, max_overlap, slip_bound = control
-    slip = frictional and slip_bound  # whether the step resolves the contacts' slip (IntegratorSpec)
+    # whether the step resolves the contacts' slip (IntegratorSpec; not the implicit springs': FrictionalContact)
+    slip = frictional and slip_bound and not law.implicit
+    dt_c = dt_last[0]  # the implicit springs' dashpot step at the start of a step: the last step's
+    sl_save = sliding.copy()  # the lagged set at the start of the step (put back if the generic step takes it)
     clock_io, step_io, strain_target, time_target, clock_due, quiescent, max_steps, bp_strain, bp_time = clock
     prev_pos, prev_h, prev_clock, out_i, out_f = report
     n = pos.shape[0]
@@ -431,6 +448,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
     acc = 0.0
     last_bound = 0.0
     while done < max_steps:
+        sl_save[:] = sliding
         # --- the start of the step: would the generic context rebuild the list? -----------
         hr, _ = reduced_basis(h)
         area = abs(h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0])
@@ -473,7 +491,8 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
             fresh = False
         xi_p = np.zeros((m, 2))
         xi_new = np.zeros((m, 2))
-        ok, vmax = _solve_any(pi, pj, rij, dist, radius, xi_s, kn, kt, F0, T0, drag, law, fac, L, delta, Fw, Tw)
+        ok, vmax = _solve_any(pi, pj, rij, dist, radius, xi_s, kn, kt, F0, T0, drag, law, fac, L, delta, Fw, Tw,
+                              sliding, mu, dt_c)
         if not ok:
             stop = STOP_GENERIC
             out_i[2] = 3
@@ -532,7 +551,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
                 kn_p, kt_p = adapted_stiffness(kn, kt, t, t_p, ov_p, xs_p, target_overlap, target_stretch, floor,
                                                frictional)
             ok, vmax_p = _solve_any(pi, pj, rij_p, dist_p, radius, xi_p, kn_p, kt_p, F0, T0, drag, law, fac, L, delta_p,
-                                    Fw, Tw, law.reuse, reuse_counts)
+                                    Fw, Tw, sliding, mu, dt, law.reuse, reuse_counts)
             if not ok:
                 reason = 9
                 break
@@ -614,6 +633,7 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
         step += 1
         done += 1
         clock_io[2] = dt
+        dt_c = dt
         # --- the run loop's stops ---------------------------------------------------------
         if (math.isfinite(strain_target) and reached(strain, strain_target)) or (
                 math.isfinite(time_target) and reached(t, time_target)):
@@ -622,6 +642,9 @@ def pc_steps(particles, one_body, contact, reference, control, clock, report, la
         if (t if quiescent else strain) >= clock_due:
             stop = STOP_DUE
             break
+    if stop == STOP_GENERIC:  # the generic step takes this step from its start
+        sliding[:] = sl_save
+    dt_last[0] = dt_c
     for q in range(3 * n):
         delta_out[q] = dmean[q] if done > 0 else delta_out[q]
     h_io[:, :] = h

@@ -113,6 +113,12 @@ class Interaction:
         geometry); override for a second-order update (Heun: the mean of the two rates)."""
         self.advance(ctx, ctx_new, 0.5 * (delta + delta_p), dt)
 
+    def after_solve(self, ctx, delta: np.ndarray) -> None:
+        """Called by the step after each of its solves (the predictor's included, not an
+        observer's) with the solved disturbance velocities at ``ctx``: for state that the next
+        solve's resistance takes from this one (the implicit tangential springs' lagged Coulomb
+        set). Default: nothing."""
+
     def pair_forces(self, ctx, delta: np.ndarray) -> np.ndarray | None:
         return None
 

@@ -17,7 +17,7 @@ import attrs
 import numpy as np
 
 from .._kernels import contact as K
-from ..errors import SimulationError
+from ..errors import SceneError, SimulationError
 from .._validators import non_negative as _nonneg
 from .._validators import positive as _pos
 from .._validators import positive_or_none as _pos_or_none
@@ -37,6 +37,7 @@ TARGET_DRAG = 2e-2
 
 DAMPINGS = ("lubrication", "relaxation_time")
 SCALINGS = ("none", "mean_radius")
+TANGENTIAL_SPRINGS = ("explicit", "implicit")
 
 MODEL_PARAMETERS = """The contact model's parameters, shared by both contact laws.
 
@@ -105,12 +106,21 @@ class FrictionalContactSpec(NormalContactSpec):
     mu : Coulomb friction coefficient (inf = never slides, the study's model).
     target_stretch : the stretch bound of the automatic mode (relative to the smaller radius);
         None (default): as target_overlap.
+    tangential_springs : how the step integrates the tangential springs. "explicit" (default):
+        the spring force k_t xi of the stretch at each solve (resolved only with a step far
+        shorter than the default's, benchmarks/work_precision/resolved_friction.md). "implicit":
+        backward Euler, k_t (xi + dt u_t t), in the solve (a dashpot k_t dt on the sticking
+        contacts' slip; the sliding contacts at the Coulomb force, the set lagged by one solve:
+        :class:`FrictionalContact`); needs pair resistance in the scene (lubrication or the
+        study's dashpot), and the slip bound no longer bounds the step.
     """
 
     kt: float = attrs.field(default=0.0, validator=_nonneg)
     gamma_t: float = attrs.field(default=0.0, validator=_nonneg)
     mu: float = attrs.field(default=math.inf, validator=_mu)
     target_stretch: float | None = attrs.field(default=None, validator=_pos_or_none)
+    tangential_springs: str = attrs.field(default="explicit",
+                                          validator=attrs.validators.in_(TANGENTIAL_SPRINGS))
 
 
 class NormalContact(Interaction):
@@ -240,16 +250,17 @@ class NormalContact(Interaction):
                           F, T, fn, ft, self.scaled)
 
     def advance(self, ctx, ctx_new, delta, dt):
-        self._accept(ctx, ctx_new, self._advance_history(ctx, ctx_new, delta, dt))
+        self._accept(ctx, ctx_new, self._advance_history(ctx, ctx_new, delta, dt), dt)
 
     def advance_corrected(self, ctx, ctx_p, ctx_new, delta, delta_p, dt):
-        self._accept(ctx, ctx_new, self._corrected_history(ctx, ctx_p, ctx_new, delta, delta_p, dt))
+        self._accept(ctx, ctx_new, self._corrected_history(ctx, ctx_p, ctx_new, delta, delta_p, dt), dt)
 
     def _corrected_history(self, ctx, ctx_p, ctx_new, delta, delta_p, dt):
         return np.zeros((ctx_new.pi.shape[0], 2))
 
-    def _accept(self, ctx, ctx_new, new_hist):
-        """Check the overlaps of the new geometry, store the history, adapt the stiffness."""
+    def _accept(self, ctx, ctx_new, new_hist, dt):
+        """Check the overlaps of the new geometry, store the history (and the step ``dt`` that
+        made it), adapt the stiffness."""
         max_ov, max_xi, _ = K.contact_stats(ctx_new.pi, ctx_new.pj, ctx_new.dist, ctx_new.radius, new_hist)
         hard = self.sim.max_overlap
         if max_ov > hard:
@@ -265,7 +276,7 @@ class NormalContact(Interaction):
                    f"interactions.{self.name}.stiffness='auto', raise kn, or lower run.max_displacement"),
                 step=ctx.step, particles=(ctx_new.pi[p], ctx_new.pj[p]), kind="overlap",
             )
-        self.commit_history(ctx, new_hist)  # only once the step is accepted
+        self.commit_history(ctx, new_hist, dt)  # only once the step is accepted
         if self.spec.stiffness == "auto":
             k = self.sim.state.extra[f"{self.name}.k"]
             k[0], k[1] = _ADAPTED(float(k[0]), float(k[1]), ctx.time, ctx_new.time, float(max_ov), float(max_xi),
@@ -318,10 +329,13 @@ class NormalContact(Interaction):
     def _advance_history(self, ctx, ctx_new, delta, dt):
         return np.zeros((ctx_new.pi.shape[0], 2))
 
-    def commit_history(self, ctx, new):
-        """Store ``new`` (P, 2) as the stretch history of the pairs of ``ctx`` (an accepted step;
-        the generic step and the compiled loop both commit through here). Nothing without
-        friction."""
+    def commit_history(self, ctx, new, dt):
+        """Store ``new`` (P, 2) as the stretch history of the pairs of ``ctx`` after a step of
+        ``dt`` (an accepted step; the generic step and the compiled loop both commit through
+        here). Nothing without friction."""
+
+    def after_solve(self, ctx, delta):
+        """Nothing (the implicit tangential springs' lagged Coulomb set: FrictionalContact)."""
 
     def save_state(self):
         # the history arrays are replaced on every update, never written in place, so the
@@ -491,6 +505,15 @@ class FrictionalContact(NormalContact):
     Spec = FrictionalContactSpec
     frictional = True
 
+    def attach(self, sim):
+        super().attach(sim)
+        if self.implicit and not any(i.has_pair_resistance() for i in sim.interactions):
+            raise SceneError(
+                f"interactions.{self.name}.tangential_springs='implicit' needs pair resistance in the scene (the "
+                "implicit springs are a dashpot k_t dt in the pair blocks): add [interactions.lubrication] or "
+                "damping='relaxation_time', or use tangential_springs='explicit' (a contact-only scene's springs "
+                "are resolved by the spring bound)")
+
     # The history is stored aligned with the neighbour pairs: ``keys`` (P,) = pi * N + pj of
     # the pair list it belongs to and ``stretch`` (P, 2) (zero for pairs not in contact). While
     # the pair list is unchanged no lookup is needed; after a rebuild it is gathered by key.
@@ -513,6 +536,14 @@ class FrictionalContact(NormalContact):
             out = np.empty((q.shape[0], 2))
             K.align_stretch(keys[order], hist[order], ctx.pi, ctx.pj, ctx.n, out)
             ex = self.sim.state.extra
+            fl = ex.get(f"{self.name}.sliding")
+            if fl is not None and fl.shape[0] == keys.shape[0]:  # the lagged set goes with its pairs
+                ks = keys[order]
+                at = np.minimum(np.searchsorted(ks, q), max(ks.shape[0] - 1, 0))
+                hit = ks[at] == q if ks.shape[0] else np.zeros(q.shape[0], dtype=bool)
+                new_fl = np.zeros(q.shape[0], dtype=np.int8)
+                new_fl[hit] = fl[order][at[hit]]
+                ex[f"{self.name}.sliding"] = new_fl
             ex[f"{self.name}.keys"], ex[f"{self.name}.stretch"] = keys, hist = q, out
         self._aligned = (ctx.pi, keys)
         return hist
@@ -524,10 +555,89 @@ class FrictionalContact(NormalContact):
                           ctx.L, dt, self.kn, self.kt, self.spec.mu, new)
         return new
 
-    def commit_history(self, ctx, new):
+    def commit_history(self, ctx, new, dt):
         ex = self.sim.state.extra
         ex[f"{self.name}.stretch"] = new
         self._aligned = (ctx.pi, ex[f"{self.name}.keys"])
+        if self.implicit:
+            ex[f"{self.name}.dt"] = np.array([float(dt)])
+
+    # implicit tangential springs (tangential_springs = "implicit"; _kernels/contact.py) ---------
+    @property
+    def implicit(self) -> bool:
+        """Whether the tangential springs are integrated implicitly (the spec's tangential_springs)."""
+        return self.spec.tangential_springs == "implicit"
+
+    def implicit_dt(self) -> float:
+        """The dashpot's step ``dt`` of the implicit springs (k_t dt): the step that made the
+        state solved (the last accepted one; in the predictor's solve, the step predicted), a
+        stand-in for the step about to be taken (0 before the first step: explicit then)."""
+        v = self.sim.state.extra.get(f"{self.name}.dt")
+        return float(v[0]) if v is not None else 0.0
+
+    def sliding(self, ctx) -> np.ndarray:
+        """The lagged Coulomb set of the pairs of ``ctx`` (P,) int8, 1 = sliding in this solve
+        (:func:`activesusp._kernels.contact.update_sliding`), aligned with the stretch history.
+        Where no set is stored (a new run, a checkpoint of the explicit springs) the contacts at
+        the Coulomb bound slide (``k_t |xi| >= STICK_FRACTION mu k_n |h|``)."""
+        xi = self.stretch(ctx)
+        ex = self.sim.state.extra
+        key = f"{self.name}.sliding"
+        fl = ex.get(key)
+        if fl is None or fl.shape[0] != xi.shape[0]:
+            h = ctx.dist - ctx.radius[ctx.pi] - ctx.radius[ctx.pj]
+            mu = float(self.spec.mu)
+            fl = ((h < 0.0) & (self.kt * np.hypot(xi[:, 0], xi[:, 1]) >= K.STICK_FRACTION * mu * self.kn * (-h))
+                  if math.isfinite(mu) else np.zeros(xi.shape[0], dtype=bool)).astype(np.int8)
+            ex[key] = fl
+        return fl
+
+    def resistance(self, ctx, diag, blocks, F, T):
+        super().resistance(ctx, diag, blocks, F, T)
+        if self.implicit and blocks is not None:
+            K.implicit_tangential_blocks(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, self.stretch(ctx),
+                                         self.sliding(ctx), self.kn, self.kt, float(self.spec.mu), self.implicit_dt(),
+                                         self.scaled, ctx.L, blocks, F, T)
+
+    def after_solve(self, ctx, delta):
+        """The implicit springs' lagged Coulomb set for the next solve, from this solve's slips
+        (:func:`activesusp._kernels.contact.update_sliding`; in place). Called by the step after
+        each of its solves, the predictor's included; not by observers' solves."""
+        if self.implicit:
+            K.update_sliding(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, self.stretch(ctx), self.sliding(ctx),
+                             delta, ctx.L, self.implicit_dt(), self.kn, self.kt, float(self.spec.mu))
+
+    def save_state(self):
+        # the lagged set is the last solve's, the predictor's included: not restored after it
+        saved = super().save_state()
+        saved.pop(f"{self.name}.sliding", None)
+        return saved
+
+    def pair_forces_and_torques(self, ctx, delta):
+        f, t = super().pair_forces_and_torques(ctx, delta)
+        if self.implicit:
+            fi, ti = self._implicit_pair_forces(ctx, delta)
+            f, t = f + fi, t + ti
+        return f, t
+
+    def _implicit_pair_forces(self, ctx, delta):
+        return K.implicit_tangential_pair_forces(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, self.stretch(ctx),
+                                                 self.sliding(ctx), self.kn, self.kt, float(self.spec.mu),
+                                                 self.implicit_dt(), self.scaled, ctx.L, delta)
+
+    def dissipation(self, ctx, delta) -> float:
+        """The contact dashpots' dissipation (NormalContact) plus, with the implicit springs, the
+        power the implicit terms take from the particles, ``sum_p g u_t`` (the force g t on i,
+        the lab-frame slip u_t): the step's stand-in for the elastic power of the spring's
+        increment over the step and for the Coulomb slip."""
+        d = super().dissipation(ctx, delta)
+        if not self.implicit:
+            return d
+        f, t = self._implicit_pair_forces(ctx, delta)
+        dd = delta.reshape(-1, 3)
+        du = dd[ctx.pj, :2] - dd[ctx.pi, :2] + ctx.rij @ ctx.L.T
+        om = ctx.omega_inf
+        return d + float(np.sum(f * du) - np.sum(t[:, 0] * (dd[ctx.pi, 2] + om) + t[:, 1] * (dd[ctx.pj, 2] + om)))
 
     def _corrected_history(self, ctx, ctx_p, ctx_new, delta, delta_p, dt):
         """Heun for the stretch (:func:`activesusp._kernels.contact.heun_stretch`), from the
@@ -541,5 +651,8 @@ class FrictionalContact(NormalContact):
                               ctx.radius, xi0, xi_p, delta, delta_p, ctx.L, ctx_p.L, dt, kn, kt, mu)
 
     def max_slip_speed(self, ctx, delta):
-        """Largest tangential slip speed of a contact (bounds the stretch increment per step)."""
+        """Largest tangential slip speed of a contact (bounds the stretch increment per step;
+        0 with the implicit springs, which do not chatter: the slip bound is theirs)."""
+        if self.implicit:
+            return 0.0
         return float(K.max_slip_speed(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, delta, ctx.L))

@@ -279,3 +279,52 @@ def jo_dashpot_blocks(pi, pj, rij, dist, radius, cn, ct, L):
     ``-d law / d V`` column by column and the affine part ``law(Delta = 0)``."""
     return _jacobian_blocks(lambda q, d: jo_dashpot_law(pi[q], pj[q], rij[q], dist[q], radius, cn, ct, L, d),
                             pi, pj, radius.shape[0])
+
+
+# --- implicit tangential springs (activesusp._kernels.contact, FrictionalContactSpec.tangential_springs) ---
+
+
+def implicit_tangential_law(pi, pj, rij, dist, radius, stretch, sliding, kn, kt, mu, dt, L, delta, scaled=False):
+    """The implicit tangential terms ``(F_i, T_i, F_j, T_j)`` per pair (P, 6) for velocities
+    ``delta``, from their definition: a sticking contact's backward-Euler spring force less the
+    explicit one, ``k_t (xi + dt U^(t)) - k_t xi = k_t dt U^(t)``; a sliding contact's Coulomb
+    force ``mu k_n |h| xi_t / |xi_t|`` (xi_t = the stretch along t, whose sign it takes) less
+    the explicit ``k_t xi_t``; torques ``a n x F`` on both; zero out of contact."""
+    ai, aj, n, h = _geometry(pi, pj, rij, dist, radius)
+    _, ut = relative_velocities(pi, pj, rij, dist, radius, L, delta)
+    ab = _abar(pi, pj, radius, scaled)
+    t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+    xit = np.sum(stretch * t, axis=1)[:, None] * t
+    slides = np.asarray(sliding) != 0
+    coulomb = mu * kn * ab * (-h)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        direction = np.where(np.linalg.norm(xit, axis=1)[:, None] > 0, xit / np.linalg.norm(xit, axis=1)[:, None], 0.0)
+    f_slide = np.where(slides[:, None], coulomb[:, None] * direction - kt * ab[:, None] * xit, 0.0)
+    f_stick = np.where(slides[:, None], 0.0, kt * ab[:, None] * dt * ut)
+    f = f_slide + f_stick
+    tq = _cross_vec_vec(n, f)
+    out = np.concatenate([f, (ai * tq)[:, None], -f, (aj * tq)[:, None]], axis=1)
+    out[h >= 0] = 0.0
+    return out
+
+
+def implicit_tangential_blocks(pi, pj, rij, dist, radius, stretch, sliding, kn, kt, mu, dt, L, scaled=False):
+    """``(blocks (P,6,6), F (N,2), T (N,))`` of :func:`implicit_tangential_law`: its Jacobian and
+    its value at Delta = 0."""
+    return _jacobian_blocks(
+        lambda q, d: implicit_tangential_law(pi[q], pj[q], rij[q], dist[q], radius, stretch[q], np.asarray(sliding)[q],
+                                             kn, kt, mu, dt, L, d, scaled), pi, pj, radius.shape[0])
+
+
+def update_sliding(pi, pj, rij, dist, radius, stretch, sliding, delta, L, dt, kn, kt, mu):
+    """The next solve's sliding set (P,) bool: in contact, and either sticking now with the
+    trial ``k_t |xi + dt U^(t)| > mu k_n |h|``, or sliding now with the slip along the stretch
+    (``xi . U^(t) > 0``); unchanged when ``dt <= 0``."""
+    sliding = np.asarray(sliding) != 0
+    if not dt > 0.0:
+        return sliding
+    _, _, n, h = _geometry(pi, pj, rij, dist, radius)
+    _, ut = relative_velocities(pi, pj, rij, dist, radius, L, delta)
+    trial = kt * np.linalg.norm(stretch + dt * ut, axis=1) > mu * kn * (-h)
+    along = np.sum(stretch * ut, axis=1) > 0.0
+    return (h < 0) & np.where(sliding, along, trial)
