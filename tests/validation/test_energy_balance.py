@@ -47,7 +47,7 @@ RESOLVED = 100.0
 #: (n, phi) of the three random configurations
 CONFIGS = {1: (40, 0.6), 2: (64, 0.5), 3: (100, 0.4)}
 SCENES = ("contact_normal_dashpot", "contact_friction_dashpot", "lub_normal", "lub_friction_inf",
-          "lub_friction_mu1", "study_dashpot_mu1")
+          "lub_friction_mu1", "study_dashpot_mu1", "study_implicit_mu1")
 KN = 1000.0
 
 
@@ -69,6 +69,11 @@ def build(scene, seed, rate, torque, stress="virial"):
         inter += [Lubrication(stress=stress),
                   FrictionalContact(kn=KN, mu=1.0, stiffness="fixed", damping="relaxation_time",
                                     relaxation_time=1e-2, stiffness_scaling="mean_radius")]
+    elif scene == "study_implicit_mu1":  # the same with the implicit tangential springs (their terms in D_dashpot)
+        inter += [Lubrication(stress=stress),
+                  FrictionalContact(kn=KN, mu=1.0, stiffness="fixed", damping="relaxation_time",
+                                    relaxation_time=1e-2, stiffness_scaling="mean_radius",
+                                    tangential_springs="implicit")]
     else:
         raise ValueError(scene)
     if torque != 0.0:
@@ -130,7 +135,7 @@ def test_power_balance_holds_to_round_off_at_every_logged_step(scene, torque, ra
             lever = pb["P_flow_virial"] + pb["P_active"] - pb["outputs"]
             assert lever == pytest.approx(pb["lubrication_lever"], abs=tol)
             assert abs(lever) > RESOLVED * tol
-        if scene in ("lub_friction_mu1", "study_dashpot_mu1"):
+        if scene in ("lub_friction_mu1", "study_dashpot_mu1", "study_implicit_mu1"):
             assert coulomb_cap_count(sim, ctx) > 0
             assert pb["n_at_cap"] >= coulomb_cap_count(sim, ctx)
             assert pb["n_sliding"] > 0 and pb["D_slip"] > RESOLVED * tol

@@ -116,10 +116,12 @@ KN, KT, GD, H0, ANGLE, T_END = 20.0, 10.0, 1.0, -0.025, -math.pi / 4, 0.6
 DTS = (4e-3, 2e-3, 1e-3)
 
 
-def pair_ode_reference(frictional):
+def pair_ode_reference(frictional, gamma_n=0.0):
     """(r(T), s(T)) of the sheared pair, from the ODE of the module docstring. Starting on the
     compressional axis at the equilibrium overlap, the pair turns by ~15 degrees and stays in
-    contact (the normal compression n.L n < 0 throughout): the right-hand side is smooth."""
+    contact (the normal compression n.L n < 0 throughout): the right-hand side is smooth. A
+    normal dashpot ``gamma_n`` (force gamma_n n n . (U_j - U_i) on i) divides the normal
+    relative speed by 1 + 2 gamma_n and leaves the tangential motion as it is."""
     kt = KT if frictional else 0.0
     L = np.array([[0.0, GD], [0.0, 0.0]])
 
@@ -130,6 +132,7 @@ def pair_ode_reference(frictional):
         t = np.array([-n[1], n[0]])
         h = d - 2.0
         dr = L @ r - 2.0 * KN * h * n - 2.0 * kt * s * t
+        dr = dr - n * (n @ dr) * (2.0 * gamma_n / (1.0 + 2.0 * gamma_n))
         ds = (t @ (L @ r) + GD - 3.5 * kt * s) if frictional else 0.0
         return [dr[0], dr[1], ds]
 
@@ -141,9 +144,9 @@ def pair_ode_reference(frictional):
     return y[:2], y[2]
 
 
-def sheared_pair(integrator, dt, frictional):
-    contact = (FrictionalContact(kn=KN, kt=KT, stiffness="fixed") if frictional
-               else NormalContact(kn=KN, stiffness="fixed"))
+def sheared_pair(integrator, dt, frictional, **contact_params):
+    contact = (FrictionalContact(kn=KN, kt=KT, stiffness="fixed", **contact_params) if frictional
+               else NormalContact(kn=KN, stiffness="fixed", **contact_params))
     sim = Simulation(pair_state(H0, ANGLE), SimpleShear(rate=GD), [StokesDrag(), contact],
                      integrator=IntegratorSpec(integrator=integrator, dt=dt))
     sim.run(steps=int(round(T_END / dt)))
@@ -152,11 +155,11 @@ def sheared_pair(integrator, dt, frictional):
     return r, s
 
 
-def sheared_errors(integrator, frictional):
-    r_ref, s_ref = pair_ode_reference(frictional)
+def sheared_errors(integrator, frictional, **contact_params):
+    r_ref, s_ref = pair_ode_reference(frictional, contact_params.get("gamma_n", 0.0))
     er, es = [], []
     for dt in DTS:
-        r, s = sheared_pair(integrator, dt, frictional)
+        r, s = sheared_pair(integrator, dt, frictional, **contact_params)
         er.append(float(np.hypot(*(r - r_ref))))
         es.append(abs(s - s_ref))
     return er, es
@@ -194,6 +197,22 @@ def test_pc_advances_the_contact_stretch_at_second_order():
     er, es = sheared_errors("pc", frictional=True)
     assert np.all(np.abs(orders(er) - 2.0) < 0.15), orders(er)
     assert np.all(np.abs(orders(es) - 2.0) < 0.15), orders(es)
+
+
+def test_implicit_tangential_springs_converge_to_the_exact_pair_at_first_order():
+    """The implicit tangential springs (tangential_springs = "implicit": backward Euler, a
+    dashpot k_t dt on the slip, with the previous step's dt) perturb the spring force by
+    O(k_t dt u_t), so with Heun they converge to the exact trajectory at first order: the
+    separation and stretch errors halve with dt. (A normal dashpot gamma_n = 0.5 gives the
+    scene the pair resistance the implicit springs need; the ODE reference carries it.) With
+    the same dashpot the explicit springs stay second order, so the reference holds it right."""
+    er, es = sheared_errors("pc", True, gamma_n=0.5, tangential_springs="implicit")
+    assert np.all(np.abs(orders(er) - 1.0) < 0.15), orders(er)
+    assert np.all(np.abs(orders(es) - 1.0) < 0.15), orders(es)
+    assert er[-1] < 1e-3
+    er2, es2 = sheared_errors("pc", True, gamma_n=0.5)
+    assert np.all(np.abs(orders(er2) - 2.0) < 0.15), orders(er2)
+    assert np.all(np.abs(orders(es2) - 2.0) < 0.15), orders(es2)
 
 
 # -------------------------------------------------------------------------------------------
