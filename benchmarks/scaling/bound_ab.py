@@ -8,6 +8,9 @@ change of the machine's speed hits all alike. Prints CPU ms/step, steps/strain a
 (medians over the rounds) and the ratio of s/strain to the first configuration.
 
     python benchmarks/scaling/bound_ab.py "full N=3000" 0.01:0.2 0.02:0.2 0.02:0.3 [--rounds 5]
+
+A configuration ``MAX_DISPLACEMENT:SKIN:implicit`` runs the frictional contact with
+``tangential_springs = "implicit"`` (the slip bound then off by construction).
 """
 
 import argparse
@@ -20,7 +23,7 @@ import full_model as FM  # the scenes and segments of full_model.py (this folder
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("scene", choices=sorted(FM.SCENES))
-    ap.add_argument("configs", nargs="+", help="MAX_DISPLACEMENT:SKIN")
+    ap.add_argument("configs", nargs="+", help="MAX_DISPLACEMENT:SKIN[:implicit]")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--segment", type=float, default=None, help="strain per segment (default: full_model.py's)")
     args = ap.parse_args(argv)
@@ -28,10 +31,12 @@ def main(argv=None):
     seg = args.segment or seg
     sims = {}
     for c in args.configs:
-        md, skin = (float(x) for x in c.split(":"))
+        md, skin, *springs = c.split(":")
         FM.RUN.clear()
-        FM.RUN.update(max_displacement=md, skin=skin)
-        sim = FM.build(inter, n, phi, torque)
+        FM.RUN.update(max_displacement=float(md), skin=float(skin))
+        ci = {**inter, "frictional_contact": {**inter["frictional_contact"],
+                                              **({"tangential_springs": "implicit"} if springs == ["implicit"] else {})}}
+        sim = FM.build(ci, n, phi, torque)
         sim.run(strain=FM.WARM)
         sims[c] = sim
     segs = {c: [] for c in sims}

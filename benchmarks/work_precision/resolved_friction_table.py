@@ -7,8 +7,11 @@ block errors' rms / sqrt(n) where larger), and, with ``--seeds``, every run.
     python benchmarks/work_precision/resolved_friction_table.py [--seeds]
 
 Reads resolved_friction.jsonl (explicit, new bounds), the study-scene rows of looser_bound.jsonl
-and slip_bound_p07.jsonl (explicit, 1e-2 to 2.5e-3, the same script and window) and
-resolved_friction_implicit.jsonl (implicit, a 20 or 30-strain window after the warm-up).
+and slip_bound_p07.jsonl (explicit, 1e-2 to 2.5e-3, the same script and window),
+resolved_friction_implicit.jsonl (the implicit_tangential.py probe, a 20 or 30-strain window after
+the warm-up) and implicit_springs_stats.jsonl (slip_bound.py with the engine option
+interactions.frictional_contact.tangential_springs='implicit', "implicit (engine)", and the
+explicit rows it adds).
 """
 
 import json
@@ -25,7 +28,7 @@ HERE = Path(__file__).resolve().parent
 
 def rows():
     out = []
-    for name in ("resolved_friction.jsonl", "looser_bound.jsonl", "slip_bound_p07.jsonl"):
+    for name in ("resolved_friction.jsonl", "looser_bound.jsonl", "slip_bound_p07.jsonl", "implicit_springs_stats.jsonl"):
         p = HERE / name
         if not p.is_file():
             continue
@@ -33,6 +36,9 @@ def rows():
             if not line.strip():
                 continue
             d = json.loads(line)
+            if any("tangential_springs='implicit'" in o for o in d.get("overrides") or ()):
+                out.append(dict(d, method="implicit (engine)"))  # the engine option (implicit_springs_stats.jsonl)
+                continue
             if d.get("scene", "study") != "study" or d.get("overrides") or d.get("slip_bound", "on") != "on":
                 continue
             if "eta_rot" not in d:

@@ -110,6 +110,28 @@ def make_simulation(c):
     return sim, contact
 
 
+def drag_forces(ctx, delta):
+    """The drag F_S = -a Delta_U, T_S = -(4/3) a^3 Delta_Omega, from delta and the radii."""
+    D = delta.reshape(ctx.n, 3)
+    a = ctx.radius
+    return -a[:, None] * D[:, :2], -(4.0 / 3.0) * a**3 * D[:, 2]
+
+
+def pair_sums(ctx, f, tij):
+    """Per particle the sums of the pair forces f (on i; -f on j) and torques (T_i, T_j)."""
+    F_C, T_C = np.zeros((ctx.n, 2)), np.zeros(ctx.n)
+    np.add.at(F_C, ctx.pi, f)
+    np.add.at(F_C, ctx.pj, -f)
+    np.add.at(T_C, ctx.pi, tij[:, 0])
+    np.add.at(T_C, ctx.pj, tij[:, 1])
+    return F_C, T_C
+
+
+def balance_scale(T_A, f, tij, F_S, T_S):
+    return max(1.0, abs(T_A), float(np.abs(f).max(initial=0.0)), float(np.abs(tij).max(initial=0.0)),
+               float(np.abs(F_S).max()), float(np.abs(T_S).max()))
+
+
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(cases())
 def test_every_particle_is_force_and_torque_free_after_the_solve(c):
@@ -118,11 +140,7 @@ def test_every_particle_is_force_and_torque_free_after_the_solve(c):
     delta = sim.solve_velocities(ctx)
     n = ctx.n
     a = ctx.radius
-    D = delta.reshape(n, 3)
-
-    # drag, from delta and the radii
-    F_S = -a[:, None] * D[:, :2]
-    T_S = -(4.0 / 3.0) * a**3 * D[:, 2]
+    F_S, T_S = drag_forces(ctx, delta)  # drag, from delta and the radii
 
     # contact pair forces and torques
     f = contact.pair_forces(ctx, delta)
@@ -131,12 +149,7 @@ def test_every_particle_is_force_and_torque_free_after_the_solve(c):
     f2, tij = K.contact_pair_forces(ctx.pi, ctx.pj, ctx.rij, ctx.dist, ctx.radius, xi, contact.kn, contact.kt,
                                     gn, gt, ctx.L, delta)
     np.testing.assert_array_equal(f, f2)
-    F_C = np.zeros((n, 2))
-    T_C = np.zeros(n)
-    np.add.at(F_C, ctx.pi, f)
-    np.add.at(F_C, ctx.pj, -f)
-    np.add.at(T_C, ctx.pi, tij[:, 0])
-    np.add.at(T_C, ctx.pj, tij[:, 1])
+    F_C, T_C = pair_sums(ctx, f, tij)
 
     # active torque T_A = T~_A * 6 pi eta0 a^3 gammadot = T~_A gammadot (a = 1)
     T_A = c["torque"] * c["rate"]
@@ -145,8 +158,7 @@ def test_every_particle_is_force_and_torque_free_after_the_solve(c):
     in_contact = h < 0
     assert np.all(-h[in_contact] / np.minimum(a[ctx.pi], a[ctx.pj])[in_contact] <= MAX_OVERLAP * (1 + 1e-9))
 
-    scale = max(1.0, abs(T_A), float(np.abs(f).max(initial=0.0)), float(np.abs(tij).max(initial=0.0)),
-                float(np.abs(F_S).max()), float(np.abs(T_S).max()))
+    scale = balance_scale(T_A, f, tij, F_S, T_S)
     tol = 1e-9 * scale
     np.testing.assert_allclose(F_S + F_C, 0.0, rtol=0, atol=tol)
     np.testing.assert_allclose(T_S + T_C + T_A, 0.0, rtol=0, atol=tol)
@@ -192,20 +204,10 @@ def test_the_implicit_tangential_springs_balance_every_particle(c, dt, mu, frac_
     ctx = sim.context()
     contact.sliding(ctx)[:] = rng.random(ctx.pi.shape[0]) < frac_sliding
     delta = sim.solve_velocities(ctx)
-    n = ctx.n
-    a = ctx.radius
-    D = delta.reshape(n, 3)
-    F_S = -a[:, None] * D[:, :2]
-    T_S = -(4.0 / 3.0) * a**3 * D[:, 2]
+    F_S, T_S = drag_forces(ctx, delta)
     f, tij = contact.pair_forces_and_torques(ctx, delta)
-    F_C, T_C = np.zeros((n, 2)), np.zeros(n)
-    np.add.at(F_C, ctx.pi, f)
-    np.add.at(F_C, ctx.pj, -f)
-    np.add.at(T_C, ctx.pi, tij[:, 0])
-    np.add.at(T_C, ctx.pj, tij[:, 1])
+    F_C, T_C = pair_sums(ctx, f, tij)
     T_A = c["torque"] * c["rate"]
-    scale = max(1.0, abs(T_A), float(np.abs(f).max(initial=0.0)), float(np.abs(tij).max(initial=0.0)),
-                float(np.abs(F_S).max()), float(np.abs(T_S).max()))
-    tol = 1e-9 * scale
+    tol = 1e-9 * balance_scale(T_A, f, tij, F_S, T_S)
     np.testing.assert_allclose(F_S + F_C, 0.0, rtol=0, atol=tol)
     np.testing.assert_allclose(T_S + T_C + T_A, 0.0, rtol=0, atol=tol)
