@@ -5,7 +5,9 @@ One run: the study's scene (examples/study/stripes.toml: lubrication, the study'
 model, mu = 1, the automatic stiffness) at N = 500 and the given phi, T~_A, seed and
 run.max_displacement, with run.slip_bound on or off; warmed to strain 2, then eta (the
 virial stress, activesusp.stress.measures) and Z (pairs with centres closer than the sum of
-the radii, 2 x pairs / N) sampled every 0.1 strain to the end, with eta_rot (the rotational
+the radii, 2 x pairs / N) sampled every 0.1 strain to the end (the stress with the last step's
+mean velocities; with the implicit tangential springs, whose dashpot k_t dt multiplies the slip,
+with a fresh solve at the sampled state, ``sim.instantaneous()``, as the runner's rheology rows), with eta_rot (the rotational
 viscosity) and the largest overlap of the samples; means with block-average errors. Prints
 one JSON line.
 
@@ -46,6 +48,8 @@ def main(argv):
                                             float(argv[5]))
     which = argv[6] if len(argv) > 6 else "study"
     sim = scene(torque, phi, seed, md, bound == "on", which, argv[7:]).build_simulation()
+    contact = next((i for i in sim.interactions if i.name == "frictional_contact"), None)
+    implicit = bool(getattr(contact, "implicit", False))
     sim.run(strain=2.0)
     s0, st0, t0 = sim.state.strain, sim.steps_run, time.process_time()
     eta, rot, z, ov = [], [], [], []
@@ -53,8 +57,11 @@ def main(argv):
     while sim.state.strain < strain - 1e-9:
         k += 1
         sim.run(strain=2.0 + 0.1 * k)
-        ctx = sim.context()
-        m = measures(sim, ctx, sim.delta)
+        if implicit:  # the stress of the forces a solve at this state uses (as the runner's rheology rows)
+            ctx, delta = sim.instantaneous()
+        else:  # the last step's mean velocities (every explicit row of these notes)
+            ctx, delta = sim.context(), sim.delta
+        m = measures(sim, ctx, delta)
         eta.append(m["eta"])
         rot.append(m["eta_rot"])
         gap = ctx.dist - ctx.radius[ctx.pi] - ctx.radius[ctx.pj]
@@ -64,7 +71,8 @@ def main(argv):
     print(json.dumps(dict(scene=which, overrides=argv[7:], torque=torque, phi=phi, slip_bound=bound, md=md, seed=seed,
                           steps_per_strain=(sim.steps_run - st0) / (sim.state.strain - s0),
                           cpu_s=time.process_time() - t0, eta=e[0], eta_err=e[1], eta_rot=r[0], eta_rot_err=r[1],
-                          Z=zz[0], Z_err=zz[1], max_overlap=max(ov), compiled=sim.fast_path is not None)), flush=True)
+                          Z=zz[0], Z_err=zz[1], max_overlap=max(ov), compiled=sim.fast_path is not None,
+                          stress_velocities="instantaneous" if implicit else "last step")), flush=True)
 
 
 if __name__ == "__main__":
