@@ -1220,8 +1220,12 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
           "sticking contacts' tangential springs, at any density (benchmarks/work_precision/resolved_friction.md). "
           "At phi 0.5 the statistics do not show it: at N = 500, T~_A = 20, eta, eta_rot and Z are the same from "
           "1e-2 down to 2.5e-4. At phi 0.7 they do: against the resolved limit (2.5e-4, 3 seeds) the default is "
-          "16% low in eta, 19% low in eta_rot and 3% low in Z. So the phi 0.7 rows' eta, eta_rot and Z carry that bias. phi 0.6 lies between and was not "
-          "measured. The phi 0.7 stripe verdicts were not rerun at a resolved step.", ""]
+          "16% low in eta, 19% low in eta_rot and 3% low in Z. So the phi 0.7 rows at low torque (T~_A 20, and "
+          "presumably 60) carry that bias. At T~_A 110 the default step is accurate at phi 0.7 (0.0024 a of trajectory "
+          "error at strain 0.2 against a resolved step; benchmarks/work_precision/implicit_springs.md). The implicit "
+          "tangential springs (`tangential_springs = \"implicit\"`, 5e-3) are as accurate as the resolved step at "
+          "phi 0.7, T~_A 20, at 0.66x the default's time; the study's points were not rerun with them. phi 0.6 lies "
+          "between and was not measured. The phi 0.7 stripe verdicts were not rerun at a resolved step.", ""]
     L += ["## Verdicts (MODEL.md section 8)", "", "| claim | verdict | evidence |", "|---|---|---|"]
     for claim, v, why in claims:
         L.append(f"| {claim} | **{v}** | {why} |")
