@@ -128,6 +128,12 @@ STAGES = {
     "protocol": (["interactions.active_torque.torque=0,-60"], ["run.strain=130"], ("phase_06", "torque=60_phi=0.6")),
     "extension": (["interactions.active_torque.torque=60", "system.phi=0.6"], ["flow.kind=planar_extension",
                                                                               "run.strain=60"]),
+    # phi 0.7 at low torque with the implicit tangential springs at 5e-3, the setting that is as accurate as the
+    # resolved step there (benchmarks/work_precision/implicit_springs.md); phase_07's T~_A 20 ran at the default
+    # step, 16-19% low in eta and eta_rot
+    "phase_07_implicit": (["interactions.active_torque.torque=20", "system.phi=0.7"],
+                          ["run.skin=0.05", "interactions.frictional_contact.tangential_springs='implicit'",
+                           "run.max_displacement=0.005"]),
 }
 DATA = HERE.parent.parent / "docs" / "reproduction" / "data"
 PARKED = DATA.parent / "parked"
