@@ -1106,6 +1106,30 @@ def points_table(comb) -> list[str]:
     return lines
 
 
+#: points run with another integrator than the default step: reported beside their default-step twin, kept out
+#: of the fits and figures (which use one step throughout)
+IMPLICIT_STAGES = ("phase_07_implicit",)
+
+
+def implicit_section(data, comb) -> list[str]:
+    """The points of IMPLICIT_STAGES beside the same (phi, T~_A) at the default step."""
+    L = ["## phi 0.7 with the implicit tangential springs", "",
+         "The study's scene at phi 0.7, T~_A 20 with `interactions.frictional_contact.tangential_springs = "
+         "\"implicit\"` and `run.max_displacement = 5e-3` (stage phase_07_implicit). At N = 500 that setting is as "
+         "accurate as the resolved step (benchmarks/work_precision/implicit_springs.md), where the default step is "
+         "16% low in eta. It is shown beside the same point at the default step (phase_07), and kept out of the "
+         "fits and figures above, which use the default step throughout.", ""]
+    imp = combine(load_points(data, stages=IMPLICIT_STAGES))
+    if not imp:
+        return L + ["*Not yet computed* (`python examples/study/run.py --stage phase_07_implicit`).", ""]
+    twins = [c for c in comb if c.flow == "simple_shear" and c.rate > 0
+             and any(abs(c.phi - x.phi) < 1e-9 and abs(c.torque - x.torque) < 1e-9 for x in imp)]
+    head, sep, *rows = points_table(twins)
+    rows_imp = points_table(imp)[2:]
+    return L + ["| step " + head, "|---" + sep] + ["| default 1e-2 " + r for r in rows] + \
+        ["| implicit springs, 5e-3 " + r for r in rows_imp] + [""]
+
+
 def remaining(data) -> list[str]:
     from run import STAGES, archive, committed, measured_costs, measured_rate, sources_to_rerun  # the driver's plan
 
@@ -1288,6 +1312,7 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
           f"{CHANGED['strengthen']:g} (long_03, strain 300) with the torque raised to torques where a random start "
           "forms no bands by strain 300 (squares). The verdicts use the stripe test over each run's window.", ""]
     L += ["## Every point", ""] + points_table(comb) + [""]
+    L += implicit_section(data, comb)
     L += ["## Not yet run", "", "Continue with the driver (it resumes and skips what is committed):", ""]
     L += remaining(data) or ["- nothing: every stage of run.py is committed"]
     L += [""]
