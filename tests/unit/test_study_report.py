@@ -141,11 +141,14 @@ def test_alpha_from_the_leading_resistance_terms(report):
 def test_every_steady_stage_of_the_driver_is_read_by_the_report(report):
     """A stage the driver runs from a random start must be one the report reads as a steady
     state; the protocol stages (relax, protocol: from another point's final state) have their
-    own readers. A stage missing here would be computed and committed, then silently ignored."""
+    own readers, and the points run with another integrator (IMPLICIT_STAGES) a section of their own.
+    A stage missing here would be computed and committed, then silently ignored."""
     run = _module("run")
     steady = {name for name, (_, _, *source) in run.STAGES.items() if not source}
-    assert steady - set(report.STEADY_STAGES) == set()
-    assert set(report.STEADY_STAGES) - set(run.STAGES) == set()
+    read = set(report.STEADY_STAGES) | set(report.IMPLICIT_STAGES)
+    assert set(report.STEADY_STAGES) & set(report.IMPLICIT_STAGES) == set()
+    assert steady - read == set()
+    assert read - set(run.STAGES) == set()
 
 
 def test_the_quantization_error_is_the_spread_of_a_whole_band_count(report):
