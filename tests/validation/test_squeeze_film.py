@@ -67,3 +67,58 @@ def test_gap_follows_squeeze_film_solution(integrator, order):
     assert errs[0] < 0.02  # a few percent at this step, relative
     ratio = errs[0] / errs[1]
     assert 2**order * 0.8 < ratio < 2**order * 1.25  # the integrator's order
+
+
+def _overlapping_pair(kn, dt=None, h0=-1e-3, delta=1e-3, max_displacement=1e-2):
+    from activesusp.interactions import NormalContact
+
+    n = np.array([math.cos(0.3), math.sin(0.3)])
+    c = np.array([10.0, 10.0])
+    d = 2.0 + h0
+    st = State(pos=[c - 0.5 * d * n, c + 0.5 * d * n], radius=[1.0, 1.0], box=Box.square(20.0))
+    contact = NormalContact(kn=kn, stiffness="fixed")
+    sim = Simulation(st, Quiescent(), [StokesDrag(), Lubrication(delta=delta), contact],
+                     integrator=IntegratorSpec(integrator="pc", dt=dt, max_displacement=max_displacement))
+    return sim, contact
+
+
+def _overlap(sim):
+    r = sim.state.box.min_image(sim.state.pos[1] - sim.state.pos[0])
+    return np.linalg.norm(r) - 2.0
+
+
+def test_an_overlap_relaxes_at_the_rate_the_step_bound_uses():
+    """In contact the lubrication is held at its contact value, X = 1/(4 delta) (damping =
+    "lubrication"), so an overlap relaxes as h(t) = h0 exp(-lambda t) with lambda = k_n / (X + 1/2)
+    (the spring against the squeeze film and the two drags in series). That is the rate
+    NormalContact.max_relaxation_rate reports for the step's stability bound (dashpot_rate with
+    t_n = 1/(4 k_n delta)); the run, at lambda dt = 8e-4, follows the exponential."""
+    kn, delta = 1e4, 1e-3
+    lam = kn / (1.0 / (4.0 * delta) + 0.5)
+    sim, contact = _overlapping_pair(kn, dt=2e-5, delta=delta)
+    assert contact.max_relaxation_rate(sim.context()) == pytest.approx(lam, rel=1e-12)
+    h0 = _overlap(sim)
+    for t in (0.01, 0.03, 0.05):
+        sim.run(time=t)
+        assert _overlap(sim) / h0 == pytest.approx(math.exp(-lam * sim.state.time), rel=1e-6)
+
+
+def test_the_adaptive_step_keeps_stiff_normal_springs_stable_under_lubrication():
+    """With stiff springs the overlap's relaxation rate, not the particles' motion, bounds the
+    adaptive step: lambda dt <= STIFF_DT (1.5) on every step, and the overlap decays without the
+    oscillation of Heun's method beyond lambda dt = 2 (the automatic k_n grew into that at long
+    steps before this bound: benchmarks/work_precision/implicit_springs.md)."""
+    from activesusp.integrate import STIFF_DT
+
+    kn, delta = 1e7, 1e-3
+    lam = kn / (1.0 / (4.0 * delta) + 0.5)
+    sim, contact = _overlapping_pair(kn, delta=delta, max_displacement=1e-2)
+    dts, hs = [], [_overlap(sim)]
+    for _ in range(40):
+        sim.run(steps=1)
+        dts.append(sim.ctx.dt)
+        hs.append(_overlap(sim))
+    dts = np.array(dts)
+    assert np.all(lam * dts <= STIFF_DT * (1 + 1e-12))
+    assert np.any(lam * dts >= STIFF_DT * (1 - 1e-9))  # the bound binds
+    assert np.all(np.diff(np.abs(hs)) <= 0.0) and abs(hs[-1]) < 1e-3 * abs(hs[0])

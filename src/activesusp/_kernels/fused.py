@@ -247,12 +247,17 @@ def _solve_any(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, drag, law, fa
 @njit(cache=True)
 def _relaxation_rate(law, kn, kt, frictional, a_min, a_max):
     """The fastest relaxation rate the step resolves (Stepper._relaxation_rate): the springs
-    against drag alone in a contact scene; with pair resistance none, except the study's
-    dashpot with t_n > 0 (NormalContact.max_relaxation_rate)."""
+    against drag alone in a contact scene; with pair resistance the normal springs against the
+    pair's normal resistance, the study's dashpot with t_n > 0 or the squeeze resistance at
+    contact 1/delta (t_n = 1/(4 k_n delta); NormalContact.max_relaxation_rate)."""
     if not law.on:
         return spring_rate(kn, kt if frictional else 0.0, a_min)
     if law.jo and law.t_n > 0.0:
         return dashpot_rate(kn, law.t_n, a_min, a_max, law.scaled)
+    if law.jo and law.cn0 > 0.0:  # the study's dashpot with t_n = 0: c_n = 1/delta
+        return dashpot_rate(kn, law.cn0 / (4.0 * kn), a_min, a_max, law.scaled)
+    if not law.jo and law.lub and law.delta > 0.0:  # the lubrication held at its contact value
+        return dashpot_rate(kn, 1.0 / (4.0 * kn * law.delta), a_min, a_max, law.scaled)
     return 0.0
 
 

@@ -301,10 +301,14 @@ class NormalContact(Interaction):
         a and 4/3 a^3): at most :func:`activesusp._kernels.contact.spring_rate`. An explicit
         step beyond ~2 / rate makes the stretch oscillate and grow, and the automatic k_t
         chases it (seen at T~_A = 140, phi = 0.3). With pair resistance (lubrication,
-        dashpots) no bound is set, except for the study's dashpot with ``relaxation_time``
-        t_n > 0 (:meth:`dashpot_rate`), which by design lets an overlap relax in ~t_n. The
-        normal springs then relax far slower (k_n against the pair's normal resistance, ~1/delta:
-        lambda dt <= 0.6 at the default step), but a sticking contact's tangential spring does
+        dashpots) the bound is the normal springs' against the pair's normal resistance
+        (:meth:`dashpot_rate`): the study's dashpot with ``relaxation_time`` t_n > 0, which by
+        design lets an overlap relax in ~t_n, or the squeeze resistance at contact, 1/delta
+        (t_n = 1/(4 k_n delta): k_n / (1/(4 delta) + 1/2) for unit spheres, 435 at k_n = 1.09e5,
+        as measured in benchmarks/work_precision/rate_probe.txt). At the default step that bound
+        is far from binding (lambda dt <= 0.6); it binds where the automatic k_n has grown at a
+        long step (the implicit tangential springs at phi 0.7 and 1e-2, whose k_n otherwise runs
+        away: implicit_springs.md). A sticking contact's tangential spring does
         not: the resistance to slip is only logarithmic, and its relaxation rate is ~0.6 k_t
         (4e4-7e4 at the automatic stiffness, lambda dt 19-38 at the default step;
         benchmarks/work_precision/resolved_friction.md). A bound on it would take 10-50x the
@@ -313,17 +317,22 @@ class NormalContact(Interaction):
         if self.spec.damping == "relaxation_time" and self.spec.relaxation_time > 0:
             return self.dashpot_rate(ctx.radius)
         if self.sim.uses_pair_resistance:
+            if self._lub_delta is not None and self._lub_delta > 0:
+                # the normal springs against the squeeze resistance at contact, c_n = 1/delta (the
+                # lubrication held at its contact value, or the study's dashpot with t_n = 0): the
+                # dashpot's rate with t_n = 1/(4 k_n delta)
+                return self.dashpot_rate(ctx.radius, 1.0 / (4.0 * self.kn * self._lub_delta))
             return 0.0
         s = float(ctx.radius.max()) if self.scaled else 1.0  # the largest abar
         return K.spring_rate(s * self.kn, s * self.kt if self.frictional else 0.0, float(ctx.radius.min()))
 
-    def dashpot_rate(self, radius) -> float:
+    def dashpot_rate(self, radius, t_n=None) -> float:
         """The relaxation rate of an overlap under the study's normal dashpot: the pair's
         normal spring ``k`` (``k_n``, or ``k_n abar`` when scaled) against the dashpot
         ``X^A_11 = 4 k_n t_n 2 a^2 b^2 / s^3`` in parallel with the two drags in series
         (``a b / s``), ``k / (X^A_11 + a b / s)`` (< ~1/t_n; = k_n / (k_n t_n + 1/2) for unit
         spheres), the largest over the smallest and largest radii."""
-        return float(K.dashpot_rate(self.kn, self.spec.relaxation_time, float(radius.min()),
+        return float(K.dashpot_rate(self.kn, self.spec.relaxation_time if t_n is None else t_n, float(radius.min()),
                                     float(radius.max()), self.scaled))
 
     def _advance_history(self, ctx, ctx_new, delta, dt):
