@@ -16,11 +16,13 @@ speed of the particles ``|Delta_U|``, the largest contact slip speed the interac
 report (the rate of change of tangential stretches; a freely spinning rotor needs no
 small step; left out with ``slip_bound = False``), and, when pair interactions are present,
 the affine speed ``||L|| a_max`` across a pair,
-clipped to ``[dt_min, dt_max]``. Where drag alone resists the relative motion of contacts
-(no pair resistance in the scene) the step also keeps ``lambda dt <= 1.5`` for the fastest
-spring relaxation rate ``lambda`` the interactions report (``max_relaxation_rate``; contact
-springs: ``max(2 k_n, 3.5 k_t) / a_min``): both schemes are stable for ``lambda dt < 2``, and a
-stiff tangential spring stepped past it oscillates (``Stepper._relaxation_rate``).
+clipped to ``[dt_min, dt_max]``. The step also keeps ``lambda dt <= 1.5`` for the fastest
+spring relaxation rate ``lambda`` the interactions report (``max_relaxation_rate``): both schemes
+are stable for ``lambda dt < 2``, and a stiff spring stepped past it oscillates
+(``Stepper._relaxation_rate``). Where drag alone resists the relative motion of contacts (no pair
+resistance) that is the contact springs' ``max(2 k_n, 3.5 k_t) / a_min``; with pair resistance the
+normal springs' against it (the dashpot's, or the squeeze resistance at contact for lubrication:
+``k_n / (1/(4 delta) + 1/2)`` for unit spheres).
 
 The rules are defined once, in ``_kernels/policy.py``, and re-exported here: the generic step
 (``Simulation.step``) and the compiled loop (``_kernels/fused.py``) call the same functions
