@@ -146,8 +146,11 @@ def floor(sim, reps=20):
 @njit
 def _solves(k, pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L, delta, F, T):
     ok = True
+    counts = np.zeros(2)
+    sliding = np.zeros(pi.shape[0], dtype=np.int8)  # the lagged Coulomb set (implicit springs only)
     for _ in range(k):
-        ok = KF._solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L, delta, F, T)[0] and ok
+        ok = KF._solve_pairs(pi, pj, rij, dist, radius, stretch, kn, kt, F0, T0, law, fac, L, delta, F, T, 0, counts,
+                             sliding, np.inf, 0.0)[0] and ok
     return ok
 
 
