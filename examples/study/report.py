@@ -1126,8 +1126,27 @@ def implicit_section(data, comb) -> list[str]:
              and any(abs(c.phi - x.phi) < 1e-9 and abs(c.torque - x.torque) < 1e-9 for x in imp)]
     head, sep, *rows = points_table(twins)
     rows_imp = points_table(imp)[2:]
-    return L + ["| step " + head, "|---" + sep] + ["| default 1e-2 " + r for r in rows] + \
+    L += ["| step " + head, "|---" + sep] + ["| default 1e-2 " + r for r in rows] + \
         ["| implicit springs, 5e-3 " + r for r in rows_imp] + [""]
+    for x in imp:
+        twin = next((c for c in twins if abs(c.phi - x.phi) < 1e-9 and abs(c.torque - x.torque) < 1e-9), None)
+        if twin is None:
+            continue
+        parts = []
+        for what, get in (("eta", lambda c: c.rheo("eta")), ("eta_rot", lambda c: c.rheo("eta_rot")),
+                          ("Z", lambda c: c.z())):
+            (vi, ei, _), (vd, ed, _) = get(x), get(twin)
+            if all(math.isfinite(v) for v in (vi, vd)) and vi != 0:
+                sig = math.hypot(ei if math.isfinite(ei) else 0.0, ed if math.isfinite(ed) else 0.0)
+                dev = f", {abs(vd - vi) / sig:.1f} sigma" if sig > 0 else ""
+                parts.append(f"{what} {vd:.3g} against {vi:.3g} ({vd / vi - 1:+.0%}{dev})")
+        verdict = "striped" if x.striped else "not striped"
+        twin_v = "striped" if twin.striped else "not striped"
+        L += [f"phi {x.phi:g}, T~_A {x.torque:g}: the default step against the implicit springs: "
+              + "; ".join(parts) + f". Stripe verdict: {twin_v} at the default step, {verdict} with the implicit "
+              "springs. The bias of the default step measured at N = 500 (eta -16%, eta_rot -19%, Z -3%) is what "
+              "these rows test at N = 3000 over a developed run.", ""]
+    return L
 
 
 def remaining(data) -> list[str]:
@@ -1248,7 +1267,8 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
           "presumably 60) carry that bias. At T~_A 110 the default step is accurate at phi 0.7 (0.0024 a of trajectory "
           "error at strain 0.2 against a resolved step; benchmarks/work_precision/implicit_springs.md). The implicit "
           "tangential springs (`tangential_springs = \"implicit\"`, 5e-3) are as accurate as the resolved step at "
-          "phi 0.7, T~_A 20, at 0.66x the default's time; the study's points were not rerun with them. phi 0.6 lies "
+          "phi 0.7, T~_A 20, at 0.66x the default's time; " + ("phi 0.7, T~_A 20 was rerun with them (the section below). "
+          if load_points(data, stages=IMPLICIT_STAGES) else "the study's points were not rerun with them. ") + "phi 0.6 lies "
           "between and was not measured. The phi 0.7 stripe verdicts were not rerun at a resolved step.", ""]
     L += ["## Verdicts (MODEL.md section 8)", "", "| claim | verdict | evidence |", "|---|---|---|"]
     for claim, v, why in claims:
