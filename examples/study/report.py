@@ -1134,7 +1134,7 @@ def implicit_section(data, comb) -> list[str]:
             continue
         parts = []
         for what, get in (("eta", lambda c: c.rheo("eta")), ("eta_rot", lambda c: c.rheo("eta_rot")),
-                          ("Z", lambda c: c.z())):
+                          ("Psi_1", lambda c: c.rheo("Psi1")), ("Z", lambda c: c.z())):
             (vi, ei, _), (vd, ed, _) = get(x), get(twin)
             if all(math.isfinite(v) for v in (vi, vd)) and vi != 0:
                 sig = math.hypot(ei if math.isfinite(ei) else 0.0, ed if math.isfinite(ed) else 0.0)
@@ -1144,8 +1144,9 @@ def implicit_section(data, comb) -> list[str]:
         twin_v = "striped" if twin.striped else "not striped"
         L += [f"phi {x.phi:g}, T~_A {x.torque:g}: the default step against the implicit springs: "
               + "; ".join(parts) + f". Stripe verdict: {twin_v} at the default step, {verdict} with the implicit "
-              "springs. The bias of the default step measured at N = 500 (eta -16%, eta_rot -19%, Z -3%) is what "
-              "these rows test at N = 3000 over a developed run.", ""]
+              "springs. The bias of the default step measured at N = 500 (eta -16%, eta_rot -19%, Z -3%, against the "
+              "resolved step) is what these rows test at N = 3000 over a developed run; the implicit springs at 5e-3 "
+              "stand in for the resolved step here (they agree with it within 1 sigma at N = 500).", ""]
     return L
 
 
