@@ -1122,14 +1122,16 @@ def implicit_section(data, comb) -> list[str]:
     imp = combine(load_points(data, stages=IMPLICIT_STAGES))
     if not imp:
         return L + ["*Not yet computed* (`python examples/study/run.py --stage phase_07_implicit`).", ""]
-    twins = [c for c in comb if c.flow == "simple_shear" and c.rate > 0
-             and any(abs(c.phi - x.phi) < 1e-9 and abs(c.torque - x.torque) < 1e-9 for x in imp)]
+    def same(a, b):
+        return abs(a.phi - b.phi) < 1e-9 and abs(a.torque - b.torque) < 1e-9
+
+    twins = [c for c in comb if c.flow == "simple_shear" and c.rate > 0 and any(same(c, x) for x in imp)]
     head, sep, *rows = points_table(twins)
     rows_imp = points_table(imp)[2:]
     L += ["| step " + head, "|---" + sep] + ["| default 1e-2 " + r for r in rows] + \
         ["| implicit springs, 5e-3 " + r for r in rows_imp] + [""]
     for x in imp:
-        twin = next((c for c in twins if abs(c.phi - x.phi) < 1e-9 and abs(c.torque - x.torque) < 1e-9), None)
+        twin = next((c for c in twins if same(c, x)), None)
         if twin is None:
             continue
         parts = []
@@ -1268,9 +1270,10 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
           "presumably 60) carry that bias. At T~_A 110 the default step is accurate at phi 0.7 (0.0024 a of trajectory "
           "error at strain 0.2 against a resolved step; benchmarks/work_precision/implicit_springs.md). The implicit "
           "tangential springs (`tangential_springs = \"implicit\"`, 5e-3) are as accurate as the resolved step at "
-          "phi 0.7, T~_A 20, at 0.66x the default's time; " + ("phi 0.7, T~_A 20 was rerun with them (the section below). "
-          if load_points(data, stages=IMPLICIT_STAGES) else "the study's points were not rerun with them. ") + "phi 0.6 lies "
-          "between and was not measured. The phi 0.7 stripe verdicts were not rerun at a resolved step.", ""]
+          "phi 0.7, T~_A 20, at 0.66x the default's time; " + ("phi 0.7, T~_A 20 was rerun with them, its stripe verdict "
+          "included (the section below); the other phi 0.7 verdicts were not rerun at a resolved step. "
+          if load_points(data, stages=IMPLICIT_STAGES) else "the study's points were not rerun with them, and the phi "
+          "0.7 stripe verdicts were not rerun at a resolved step. ") + "phi 0.6 lies between and was not measured.", ""]
     L += ["## Verdicts (MODEL.md section 8)", "", "| claim | verdict | evidence |", "|---|---|---|"]
     for claim, v, why in claims:
         L.append(f"| {claim} | **{v}** | {why} |")
