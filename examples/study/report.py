@@ -69,7 +69,7 @@ def quantization_error(width: float, m: float) -> float:
 
 
 STEADY_STAGES = ("width_fit", "width_more", "width_seed2", "width_seed3", "signs", "signs_more", "phase_06", "phase_07",
-                 "long", "long_03", "long_03_seed2", "long_seed2", "signs_06", "threshold", "threshold_long", "threshold_low", "threshold_long_05", "threshold_06", "threshold_06_long", "passive", "reverse",
+                 "long", "long_03", "long_03_seed2", "long_seed2", "signs_06", "threshold", "threshold_long", "threshold_low", "threshold_seed2", "threshold_long_05", "threshold_06", "threshold_06_long", "passive", "reverse",
                  "extension")
 
 
@@ -338,6 +338,28 @@ def fit_width(comb, key, phi_range=(0.3, 0.5)):
     chi2 = float(np.sum(((w - (p[0] * t + p[1])) / e) ** 2) / max(len(t) - 2, 1))
     cov = cov * max(chi2, 1.0)
     return {"p": p, "err": np.sqrt(np.diag(cov)), "cov": cov, "chi2": chi2, "n": len(t)}
+
+
+def fit_width_phi(comb, key, phi_range=(0.3, 0.5), phi0=0.4):
+    """The nested test of "the width does not depend on phi": the weighted fit of
+    L_s = p0 T~_A + p1 + c (phi - phi0) over the same points as :func:`fit_width`, with the
+    covariance scaled by the reduced chi^2 where it exceeds 1. ``c`` (a per unit phi) beyond
+    3 sigma says the width depends on phi at equal torque; within 2 sigma it does not show.
+    None: fewer than four points or a single phi."""
+    rows = [(c.torque, c.phi, *c.stripe(key)[:2]) for c in _shear(comb)
+            if phi_range[0] - 1e-9 <= c.phi <= phi_range[1] + 1e-9 and c.torque > 0 and c.striped and c.developed(key)]
+    rows = [r for r in rows if math.isfinite(r[2])]
+    if len(rows) < 4 or len({r[1] for r in rows}) < 2 or len({r[0] for r in rows}) < 2:
+        return None
+    t, phi, w, e = (np.array(x, float) for x in zip(*rows))
+    e = np.where(np.isfinite(e) & (e > 0), e, np.nanmax(e[np.isfinite(e)]) if np.isfinite(e).any() else 1.0)
+    A = np.stack([t, np.ones_like(t), phi - phi0], 1) / e[:, None]
+    cov = np.linalg.inv(A.T @ A)
+    p = cov @ A.T @ (w / e)
+    r = A @ p - w / e
+    chi2 = float(r @ r / max(len(t) - 3, 1))
+    cov = cov * max(chi2, 1.0)
+    return {"p": p, "err": np.sqrt(np.diag(cov)), "chi2": chi2, "n": len(t)}
 
 
 def figure_width(comb, out, alpha):
@@ -927,6 +949,25 @@ def verdicts(comb, fits, alpha, data) -> list[tuple[str, str, str]]:
             why += "".join(f"; phi {phi:g} alone: slope {_fmt(g['p'][0], g['err'][0])} a, reduced chi^2 "
                            f"{g['chi2']:.2g} over {g['n']} points" for phi, g in per_phi.items())
             why += "; a slope per phi needs fully developed striped points at two torques for two values of phi"
+        # the nested fit with a phi term, for every definition (the study's decides the verdict)
+        terms = {k: fit_width_phi(comb, k) for k in WIDTHS}
+        g = terms.get(key)
+        if g is not None:
+            c_sig = abs(g["p"][2]) / g["err"][2]
+            if c_sig > 3:
+                v = REFUTED
+            elif v == CONFIRMED and c_sig > 2:
+                v = UNDECIDED
+        shown = [(k, g) for k, g in terms.items() if g is not None]
+        if shown:
+            why += ("; with a term c (phi - 0.4) added to the fit (c beyond 3 sigma: the width depends on phi at "
+                    "equal torque): " + ", ".join(
+                        f"{WIDTHS[k].split(' (')[0]} c = {_fmt(g['p'][2], g['err'][2])} a "
+                        f"({abs(g['p'][2]) / g['err'][2]:.1f} sigma, reduced chi^2 {g['chi2']:.2g}, {g['n']} points)"
+                        for k, g in shown))
+            if not linear:
+                why += (f"; the {key} line misses its points by more than their errors (reduced chi^2 "
+                        f"{f['chi2']:.2g} >= 4), so linearity is not shown either")
         th = theory_width(alpha["alpha"], 20.0)
         why += (f". Theory (MODEL.md 8): alpha = {alpha['alpha']:.2f} as written (L_s(20) = {th:.0f} a), "
                 f"{alpha['alpha_plus']:.2f} with the Stokes term added; the measured slope is "

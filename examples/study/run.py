@@ -111,6 +111,11 @@ STAGES = {
     # both formed bands that lasted (strain 300): below 10 at phi 0.3 and 0.4, and 10 at phi 0.5 to strain 300
     "threshold_low": (["interactions.active_torque.torque=5", "system.phi=0.3,0.4"], ["run.strain=300"]),
     "threshold_long_05": (["interactions.active_torque.torque=10", "system.phi=0.5"], ["run.strain=300"]),
+    # a second seed at the low-torque points (the issue asks two seeds per fit point: phi 0.3 T~_A 5 and 10 and
+    # phi 0.4 T~_A 10 are striped fit points of threshold_long / threshold_low, seed 1 only; phi 0.4 T~_A 5, not
+    # striped there, is the phase boundary's lowest point), the same strain 300
+    "threshold_seed2": (["interactions.active_torque.torque=10,5", "system.phi=0.3,0.4"], ["run.strain=300",
+                                                                                          "system.seed=2"]),
     # phi 0.6: not striped at T~_A 20, striped at 60
     "threshold_06": (["interactions.active_torque.torque=40", "system.phi=0.6"], ["run.skin=0.1"]),
     # phi 0.6, T~_A 40 formed bands only at strain 82 of 100 as well: the same scene to strain 300

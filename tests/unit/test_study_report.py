@@ -305,3 +305,29 @@ def test_the_negative_torque_verdict_splits_by_measure_and_phi(report, tmp_path)
     assert report.negative_torque_verdict(within)[0] == report.UNDECIDED
     higher = pairs([pt(9, 0.5, -20.0, 2.0, 2.0), pt(10, 0.5, 20.0, 1.0, 1.0)])
     assert report.negative_torque_verdict(higher)[0] == report.REFUTED
+
+
+def test_the_phi_term_of_the_width_fit_recovers_a_known_dependence(report, tmp_path):
+    """The nested fit L = p0 T + p1 + c (phi - 0.4): on widths built exactly from that law it
+    returns (p0, p1, c) to round-off, and c = 0 on widths that do not depend on phi."""
+    def pt(seed, phi, torque, width):
+        summ = {"status": "completed", "phi": phi, "seed": seed, "n": 3000, "strain": 100.0,
+                "scene": {"flow": {"kind": "simple_shear", "rate": 1.0},
+                          "interactions": {"active_torque": {"torque": torque}}},
+                "stripes": {"striped": True, "width_mode": width, "width_mode_err": 0.1}}
+        d = tmp_path / f"w{seed}"
+        d.mkdir()
+        (d / "summary.json").write_text(json.dumps(summ))
+        return report.Point("x", d.name, d, summ, torque, phi, seed, 3000, 100.0, "simple_shear", 1.0)
+
+    grid = [(phi, t) for phi in (0.3, 0.4, 0.5) for t in (20.0, 40.0, 60.0)]
+    dep = report.combine([pt(i, phi, t, 0.25 * t + 3.0 + 8.0 * (phi - 0.4)) for i, (phi, t) in enumerate(grid)])
+    g = report.fit_width_phi(dep, "width_mode")
+    assert g["n"] == 9
+    np.testing.assert_allclose(g["p"], [0.25, 3.0, 8.0], rtol=1e-9, atol=1e-9)
+    assert g["chi2"] < 1e-12
+    flat = report.combine([pt(100 + i, phi, t, 0.25 * t + 3.0) for i, (phi, t) in enumerate(grid)])
+    h = report.fit_width_phi(flat, "width_mode")
+    assert abs(h["p"][2]) < 1e-9
+    one_phi = [c for c in flat if c.phi == 0.5]
+    assert report.fit_width_phi(one_phi, "width_mode") is None
