@@ -320,13 +320,19 @@ def _shear(comb):
     return [c for c in comb if c.flow == "simple_shear" and c.rate > 0]
 
 
+def fit_points(comb, key, phi_range=(0.3, 0.5)):
+    """The points a width fit takes: simple shear at +gammadot, T~_A > 0, phi in ``phi_range``,
+    striped, fully developed for ``key`` (:meth:`Combined.developed`) and with a finite width."""
+    return [c for c in _shear(comb)
+            if phi_range[0] - 1e-9 <= c.phi <= phi_range[1] + 1e-9 and c.torque > 0 and c.striped and c.developed(key)
+            and math.isfinite(c.stripe(key)[0])]
+
+
 def fit_width(comb, key, phi_range=(0.3, 0.5)):
     """Weighted linear fit L_s = p0 T~_A + p1 over the striped points with 0.3 <= phi <= 0.5."""
     from activesusp.plot.figures import linear_fit
 
-    rows = [(c.torque, *c.stripe(key)[:2]) for c in _shear(comb)
-            if phi_range[0] - 1e-9 <= c.phi <= phi_range[1] + 1e-9 and c.torque > 0 and c.striped and c.developed(key)]
-    rows = [r for r in rows if math.isfinite(r[1])]
+    rows = [(c.torque, *c.stripe(key)[:2]) for c in fit_points(comb, key, phi_range)]
     if len(rows) < 3 or len({r[0] for r in rows}) < 2:
         return None
     t, w, e = (np.array(x) for x in zip(*rows))
@@ -346,9 +352,7 @@ def fit_width_phi(comb, key, phi_range=(0.3, 0.5), phi0=0.4):
     covariance scaled by the reduced chi^2 where it exceeds 1. ``c`` (a per unit phi) beyond
     3 sigma says the width depends on phi at equal torque; within 2 sigma it does not show.
     None: fewer than four points or a single phi."""
-    rows = [(c.torque, c.phi, *c.stripe(key)[:2]) for c in _shear(comb)
-            if phi_range[0] - 1e-9 <= c.phi <= phi_range[1] + 1e-9 and c.torque > 0 and c.striped and c.developed(key)]
-    rows = [r for r in rows if math.isfinite(r[2])]
+    rows = [(c.torque, c.phi, *c.stripe(key)[:2]) for c in fit_points(comb, key, phi_range)]
     if len(rows) < 4 or len({r[1] for r in rows}) < 2 or len({r[0] for r in rows}) < 2:
         return None
     t, phi, w, e = (np.array(x, float) for x in zip(*rows))
@@ -1323,11 +1327,19 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
           "in most of the window), error bars the seed-combined errors (for the conservation and mode widths, which divide by the band count, with the box's quantization in quadrature: width / (m* sqrt(12)), report.py's quantization_error); the line is a weighted linear fit over "
           "0.3 <= phi <= 0.5 (covariance scaled by the reduced chi^2 where it exceeds 1), the dotted line the "
           "theory of MODEL.md section 8.", "",
-          "| definition | slope (a per unit T~_A) | intercept (a) | reduced chi^2 | points |", "|---|---|---|---|---|"]
+          "| definition | slope (a per unit T~_A) | intercept (a) | reduced chi^2 | points | seeds per point |",
+          "|---|---|---|---|---|---|"]
     for key, label in WIDTHS.items():
         f = fits.get(key)
-        L.append(f"| {label} | " + (f"{_fmt(f['p'][0], f['err'][0])} | {_fmt(f['p'][1], f['err'][1])} | {f['chi2']:.2g} | {f['n']} |"
-                                    if f else "- | - | - | fewer than 3 striped points |"))
+        ns = [len(c.runs) for c in fit_points(comb, key)]
+        seeds = f"{min(ns)}" + (f"-{max(ns)}" if max(ns) > min(ns) else "") if ns else "-"
+        L.append(f"| {label} | " + (f"{_fmt(f['p'][0], f['err'][0])} | {_fmt(f['p'][1], f['err'][1])} | {f['chi2']:.2g} | {f['n']} | {seeds} |"
+                                    if f else "- | - | - | fewer than 3 striped points | - |"))
+    single = [c for c in _shear(comb) if 0.3 - 1e-9 <= c.phi <= 0.5 + 1e-9 and c.torque > 0 and c.striped
+              and len(c.runs) < 2]
+    L += ["", "Striped points of the fit range (0.3 <= phi <= 0.5, T~_A > 0) with a single seed: "
+          + (", ".join(f"phi {c.phi:g}, T~_A {c.torque:g}" for c in single) if single else
+             "none (every one has at least two; the issue asks two per fit point)") + "."]
     L += ["", f"Theory: with this code's pair resistance functions at contact (delta = {alpha['delta']:g}), "
           f"R^FOmega_L = {alpha['R_FO']:.3f} (6 pi eta0 a^2), R^TOmega_L = {alpha['R_TO']:.3f} (6 pi eta0 a^3), and "
           f"8 pi eta0 a^3 = 1.333: **alpha = {alpha['alpha']:.2f}** as MODEL.md writes it (R^TOmega_L - 8 pi eta0 a^3), "

@@ -13,7 +13,8 @@ both signs of the torque at every phi of the fit), ``phase_06`` and ``phase_07``
 T~_A 20-110), ``long`` (phi 0.4 at T~_A 40-80 to strain 200: their onset is late), ``long_03`` (phi 0.3 to
 strain 300: at strain 100 the band signal still grows), ``long_seed2`` (phi 0.4, T~_A 80, seed 2 to strain 200: the
 seeds disagree there), ``signs_06`` (T~_A = -60, -20 at phi 0.6), ``threshold`` (T~_A = 10 at phi 0.3-0.5:
-the lower end of the striped range) and ``threshold_06`` (T~_A = 40 at phi 0.6, between the unstriped 20
+the lower end of the striped range; ``threshold_long``, ``threshold_low`` and ``threshold_seed2`` take
+it to strain 300, T~_A 5 and a second seed) and ``threshold_06`` (T~_A = 40 at phi 0.6, between the unstriped 20
 and the striped 60), ``passive`` (T~_A = 0 at phi 0.4, 0.3, 0.6: the passive reference of the
 contact and viscosity claims),
 ``reverse`` (phi 0.5 at -gammadot with the same *relative* torque: the mirror image of the
