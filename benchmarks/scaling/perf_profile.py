@@ -14,6 +14,7 @@ to name its code), so the script points NUMBA_CACHE_DIR at a fresh directory: ev
 compiles first (a minute or two).
 
 Run:  python benchmarks/scaling/perf_profile.py [--n 3000] [--scene contact|full] [--strain 1.0]
+      [--max-displacement 2e-2]
 """
 
 from __future__ import annotations
@@ -79,6 +80,8 @@ def main(argv=None):
     ap.add_argument("--scene", choices=sorted(SCENES), default="contact")
     ap.add_argument("--strain", type=float, default=1.0, help="the sampled strain (after a warm-up of 0.05)")
     ap.add_argument("--top", type=int, default=15)
+    ap.add_argument("--max-displacement", type=float, default=None,
+                    help="run.max_displacement (default: the scene default, 1e-2)")
     args = ap.parse_args(argv)
     if shutil.which("perf") is None:
         sys.exit("perf_profile.py needs Linux perf on PATH (e.g. the linux-tools package of your kernel)")
@@ -87,7 +90,8 @@ def main(argv=None):
 
     sc = Scene.from_dict({"system": {"n": args.n, "phi": args.phi, "seed": 1},
                           "flow": {"kind": "simple_shear", "rate": 1.0}, "interactions": SCENES[args.scene],
-                          "run": {"strain": 1e9}})
+                          "run": {"strain": 1e9, **({"max_displacement": args.max_displacement}
+                                                     if args.max_displacement else {})}})
     sim = sc.build_simulation()
     sim.run(strain=0.05)
     mapped = write_map(FP.K.pc_steps, f"/tmp/perf-{os.getpid()}.map")
@@ -109,7 +113,8 @@ def main(argv=None):
         m = re.match(r"\s*([\d.]+)%\s+\[\.\]\s+(\S+)", line)
         if m:
             rows.append((float(m.group(1)), short(m.group(2))))
-    print(f"N = {args.n}, phi {args.phi}, scene {args.scene}: {steps} steps, {1e6 * cpu / steps:.0f} CPU us/step "
+    md = f", max_displacement {args.max_displacement:g}" if args.max_displacement else ""
+    print(f"N = {args.n}, phi {args.phi}, scene {args.scene}{md}: {steps} steps, {1e6 * cpu / steps:.0f} CPU us/step "
           f"({mapped} compiled functions mapped); share of the samples (perf cpu-clock, whole process):")
     print("| share | function |")
     print("|---|---|")
