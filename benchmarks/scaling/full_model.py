@@ -1,7 +1,7 @@
 """Speed of the full model (issue 13): the target table, before and after, in one run.
 
 Run:  python benchmarks/scaling/full_model.py [--only NAME ...] [--rounds 3] [--exponent]
-          [--max-displacement X] [--skin S] [--no-before] [--out FILE]
+          [--max-displacement X] [--skin S] [--tangential-springs implicit] [--no-before] [--out FILE]
 Prints markdown tables and writes benchmarks/scaling/full_model.csv (results.md is written by
 hand from them, with the machine, date and load).
 
@@ -74,11 +74,14 @@ EXPONENT_N = (500, 3000, 10000, 30000)
 
 #: [run] keys every scene is built with (``--max-displacement``: a step bound other than the default)
 RUN = {}
+#: [interactions.frictional_contact] keys every scene is built with (``--tangential-springs``)
+CONTACT_KEYS = {}
 
 
 def build(inter, n, phi, torque):
     inter = copy.deepcopy(inter)
     inter["active_torque"]["torque"] = torque
+    inter["frictional_contact"].update(CONTACT_KEYS)
     data = {"system": {"n": n, "phi": phi, "seed": 1}, "flow": {"kind": "simple_shear", "rate": 1.0},
             "interactions": inter, "run": {"strain": 1.0, **RUN}}
     return Scene.from_dict(data).build_simulation()
@@ -204,7 +207,8 @@ def measure(name, rounds, before=True):
         for p, s in paths.items():
             res[p].append(segment(s, seg))
     row = {"scene": name, "n": n, "phi": phi, "torque": torque, "target": target, "warm_s": warm_s,
-           "max_displacement": sim.integrator.max_displacement, "skin": sim.skin}
+           "max_displacement": sim.integrator.max_displacement, "skin": sim.skin,
+           "tangential_springs": CONTACT_KEYS.get("tangential_springs", "explicit")}
     for p, segs in res.items():
         cpu_step = statistics.median(c / k for c, _, k, _ in segs)
         wall_step = statistics.median(w / k for _, w, k, _ in segs)
@@ -243,11 +247,16 @@ def main():
                          "resolved_friction.md where the default is already biased (phi 0.7)")
     ap.add_argument("--skin", type=float, default=None, help="build every scene with this run.skin")
     ap.add_argument("--no-before", action="store_true", help="time the compiled (new) path only")
+    ap.add_argument("--tangential-springs", choices=("explicit", "implicit"), default=None,
+                    help="build every scene with this frictional_contact.tangential_springs (implicit: needs "
+                         "--no-before and lubricated scenes; implicit_springs.md: 5e-3 at phi 0.7)")
     args = ap.parse_args()
     if args.max_displacement is not None:
         RUN["max_displacement"] = args.max_displacement
     if args.skin is not None:
         RUN["skin"] = args.skin
+    if args.tangential_springs is not None:
+        CONTACT_KEYS["tangential_springs"] = args.tangential_springs
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                             cwd=HERE).stdout.strip()
     print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, commit {commit}, {platform.processor() or platform.machine()}, "
