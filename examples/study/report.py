@@ -1153,20 +1153,26 @@ def points_table(comb) -> list[str]:
 
 #: points run with another integrator than the default step: reported beside their default-step twin, kept out
 #: of the fits and figures (which use one step throughout)
-IMPLICIT_STAGES = ("phase_07_implicit",)
+IMPLICIT_STAGES = ("phase_07_implicit", "phase_06_implicit")
 
 
 def implicit_section(data, comb) -> list[str]:
     """The points of IMPLICIT_STAGES beside the same (phi, T~_A) at the default step."""
-    L = ["## phi 0.7 with the implicit tangential springs", "",
-         "The study's scene at phi 0.7, T~_A 20 with `interactions.frictional_contact.tangential_springs = "
-         "\"implicit\"` and `run.max_displacement = 5e-3` (stage phase_07_implicit). At N = 500 that setting is as "
-         "accurate as the resolved step (benchmarks/work_precision/implicit_springs.md), where the default step is "
-         "16% low in eta. It is shown beside the same point at the default step (phase_07), and kept out of the "
-         "fits and figures above, which use the default step throughout.", ""]
+    L = ["## phi 0.6 and 0.7 with the implicit tangential springs", "",
+         "The study's scene at T~_A 20, phi 0.7 (stage phase_07_implicit) and phi 0.6 (phase_06_implicit), with "
+         "`interactions.frictional_contact.tangential_springs = \"implicit\"` and `run.max_displacement = 5e-3`. At "
+         "N = 500, phi 0.7 that setting is as accurate as the resolved step (benchmarks/work_precision/"
+         "implicit_springs.md), where the default step is 16% low in eta; at phi 0.5 the default step is converged. "
+         "phi 0.6 was not measured at N = 500: its row here measures the default step's bias there directly. Each is "
+         "shown beside the same point at the default step (phase_07, phase_06), and kept out of the fits and "
+         "figures above, which use the default step throughout.", ""]
     imp = combine(load_points(data, stages=IMPLICIT_STAGES))
+    missing = [st for st in IMPLICIT_STAGES if not load_points(data, stages=(st,))]
+    if missing:
+        L += ["*Not yet computed*: " + ", ".join(f"`python examples/study/run.py --stage {st}`" for st in missing)
+              + ".", ""]
     if not imp:
-        return L + ["*Not yet computed* (`python examples/study/run.py --stage phase_07_implicit`).", ""]
+        return L
     def same(a, b):
         return abs(a.phi - b.phi) < 1e-9 and abs(a.torque - b.torque) < 1e-9
 
@@ -1191,9 +1197,10 @@ def implicit_section(data, comb) -> list[str]:
         twin_v = "striped" if twin.striped else "not striped"
         L += [f"phi {x.phi:g}, T~_A {x.torque:g}: the default step against the implicit springs: "
               + "; ".join(parts) + f". Stripe verdict: {twin_v} at the default step, {verdict} with the implicit "
-              "springs. The bias of the default step measured at N = 500 (eta -16%, eta_rot -19%, Z -3%, against the "
-              "resolved step) is what these rows test at N = 3000 over a developed run; the implicit springs at 5e-3 "
-              "stand in for the resolved step here (they agree with it within 1 sigma at N = 500).", ""]
+              "springs.", ""]
+    L += ["The bias of the default step measured at N = 500, phi 0.7 (eta -16%, eta_rot -19%, Z -3%, against the "
+          "resolved step) is what these rows test at N = 3000 over a developed run; the implicit springs at 5e-3 "
+          "stand in for the resolved step (they agree with it within 1 sigma at N = 500, phi 0.7).", ""]
     return L
 
 
@@ -1317,8 +1324,10 @@ def render(comb, pts, figs, fits, alpha, claims, phi_in, gap, data) -> str:
           "tangential springs (`tangential_springs = \"implicit\"`, 5e-3) are as accurate as the resolved step at "
           "phi 0.7, T~_A 20, at 0.66x the default's time; " + ("phi 0.7, T~_A 20 was rerun with them, its stripe verdict "
           "included (the section below); the other phi 0.7 verdicts were not rerun at a resolved step. "
-          if load_points(data, stages=IMPLICIT_STAGES) else "the study's points were not rerun with them, and the phi "
-          "0.7 stripe verdicts were not rerun at a resolved step. ") + "phi 0.6 lies between and was not measured.", ""]
+          if load_points(data, stages=("phase_07_implicit",)) else "the study's points were not rerun with them, and "
+          "the phi 0.7 stripe verdicts were not rerun at a resolved step. ") + (
+          "phi 0.6 lies between: its T~_A 20 point was rerun the same way (the section below)."
+          if load_points(data, stages=("phase_06_implicit",)) else "phi 0.6 lies between and was not measured."), ""]
     L += ["## Verdicts (MODEL.md section 8)", "", "| claim | verdict | evidence |", "|---|---|---|"]
     for claim, v, why in claims:
         L.append(f"| {claim} | **{v}** | {why} |")

@@ -140,6 +140,11 @@ STAGES = {
     "phase_07_implicit": (["interactions.active_torque.torque=20", "system.phi=0.7"],
                           ["run.skin=0.05", "interactions.frictional_contact.tangential_springs='implicit'",
                            "run.max_displacement=0.005"]),
+    # phi 0.6 lies between phi 0.5 (the default step converged) and 0.7 (16-19% low at low torque): T~_A 20, the
+    # torque below phi 0.6's threshold bracket, with the same implicit setting beside phase_06's default-step twin
+    "phase_06_implicit": (["interactions.active_torque.torque=20", "system.phi=0.6"],
+                          ["interactions.frictional_contact.tangential_springs='implicit'",
+                           "run.max_displacement=0.005"]),
 }
 DATA = HERE.parent.parent / "docs" / "reproduction" / "data"
 PARKED = DATA.parent / "parked"
