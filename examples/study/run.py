@@ -24,7 +24,8 @@ phi 0.5, T~_A = 60 with the torque suddenly weakened to 40, 20, 10), ``strengthe
 T~_A = 60 state at strain 300 with the torque raised to 80 and 110, where a random start forms no
 bands by strain 300), ``protocol`` (the striped
 phi 0.6, T~_A = 60 state with the torque switched to 0 and -60), ``extension`` (the
-planar-extension control at phi 0.6, T~_A = 60). The protocol stages start from the final state
+planar-extension control at phi 0.6, T~_A = 60), ``phase_07_implicit`` and ``phase_06_implicit`` (T~_A = 20 at
+phi 0.7 and 0.6 with the implicit tangential springs at 5e-3: the default step's bias there). The protocol stages start from the final state
 of their source point (its run directory, or its saved results, which keep the final checkpoint);
 a source saved without it (before sources kept it) is run again while its protocol waits.
 
