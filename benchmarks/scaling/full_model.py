@@ -248,8 +248,8 @@ def main():
     ap.add_argument("--skin", type=float, default=None, help="build every scene with this run.skin")
     ap.add_argument("--no-before", action="store_true", help="time the compiled (new) path only")
     ap.add_argument("--tangential-springs", choices=("explicit", "implicit"), default=None,
-                    help="build every scene with this frictional_contact.tangential_springs (implicit: needs "
-                         "--no-before and lubricated scenes; implicit_springs.md: 5e-3 at phi 0.7)")
+                    help="build every scene with this frictional_contact.tangential_springs (implicit needs pair "
+                         "resistance: the lubricated scenes only; implicit_springs.md: 5e-3 at phi 0.7)")
     args = ap.parse_args()
     if args.max_displacement is not None:
         RUN["max_displacement"] = args.max_displacement
