@@ -25,49 +25,19 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
+import itertools  # noqa: E402
 import pathlib  # noqa: E402
 import sys  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from factor_reuse import on_union  # noqa: E402
+from factor_reuse import on_union, pcg_iterates  # noqa: E402
 
-from activesusp._kernels import blockldl as BL  # noqa: E402
 from activesusp.scene import Scene  # noqa: E402
 from activesusp.solve import BlockSymbolic, DirectSolver  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-
-
-def cg_iterates(sym, st, kmax):
-    """The CG iterates x_0 = M^-1 b, ..., x_kmax on ``st``'s system, preconditioned by ``sym``'s
-    factor, with their relative residuals."""
-    y = np.empty(st["b"].shape[0])
-
-    def A(x):
-        BL.block_matvec(st["diag"], st["blocks"], st["pi"], st["pj"], x, y)
-        return y.copy()
-
-    b = st["b"]
-    bn = np.linalg.norm(b)
-    x = sym.solve(b).copy()
-    r = b - A(x)
-    xs, res = [x.copy()], [np.linalg.norm(r) / bn]
-    z = sym.solve(r).copy()
-    p, rz = z.copy(), r @ z
-    for _ in range(kmax):
-        Ap = A(p)
-        al = rz / (p @ Ap)
-        x += al * p
-        r -= al * Ap
-        xs.append(x.copy())
-        res.append(np.linalg.norm(r) / bn)
-        z = sym.solve(r).copy()
-        rz2 = r @ z
-        p = z + (rz2 / rz) * p
-        rz = rz2
-    return xs, res
 
 
 def largest_translation(v):
@@ -132,8 +102,8 @@ def main(argv=None):
         f1.factor(s1["diag"], s1["blocks"])
         u0, u1 = f0.solve(s0["b"]).copy(), f1.solve(s1["b"]).copy()
         du = largest_translation(u1 - u0)
-        xs, res = cg_iterates(f0, s1, iterations)
-        cells = " | ".join(f"{largest_translation(x - u1) / du:.1e} ({r:.0e})" for x, r in zip(xs, res))
+        its = itertools.islice(pcg_iterates(f0, s1), iterations + 1)
+        cells = " | ".join(f"{largest_translation(x - u1) / du:.1e} ({r:.0e})" for x, r in its)
         print(f"| {s0['step']} | {du / largest_translation(u1):.2f} | {cells} |", flush=True)
 
 

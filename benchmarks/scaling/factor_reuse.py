@@ -70,7 +70,9 @@ def timed(f, reps=15):
     return min(out), statistics.median(out)
 
 
-def pcg(sym, st, tol, maxit=300):
+def pcg_iterates(sym, st):
+    """The PCG iterates on ``st``'s system, preconditioned by ``sym``'s factor, from
+    x0 = M^-1 b: yields (x_k, ||r_k|| / ||b||) for k = 0, 1, ... (x_k a copy)."""
     y = np.empty(st["b"].shape[0])
 
     def A(x):
@@ -81,24 +83,26 @@ def pcg(sym, st, tol, maxit=300):
     bn = np.linalg.norm(b)
     x = sym.solve(b).copy()
     r = b - A(x)
-    it = 0
-    if np.linalg.norm(r) <= tol * bn:
-        return it
+    yield x.copy(), np.linalg.norm(r) / bn
     z = sym.solve(r).copy()
     p, rz = z.copy(), r @ z
-    while it < maxit:
-        it += 1
+    while True:
         Ap = A(p)
         al = rz / (p @ Ap)
         x += al * p
         r -= al * Ap
-        if np.linalg.norm(r) <= tol * bn:
-            break
+        yield x.copy(), np.linalg.norm(r) / bn
         z = sym.solve(r).copy()
         rz2 = r @ z
         p = z + (rz2 / rz) * p
         rz = rz2
-    return it
+
+
+def pcg(sym, st, tol, maxit=300):
+    """The PCG iterations to a relative residual ``tol`` (at most ``maxit``)."""
+    for it, (_, res) in enumerate(pcg_iterates(sym, st)):
+        if res <= tol or it == maxit:
+            return it
 
 
 def main():
