@@ -10,7 +10,7 @@ own convergence). The reference is the explicit springs at the fixed step dt = 5
 sticking contacts' springs relax at lambda_t dt ~ 0.3-0.4 (resolved; lambda_t ~ 0.63 k_t,
 resolved_friction.md); the runs of 2026-12-24 15:25-15:40 UTC took max_displacement 2.5e-4
 instead, where the step sits at their stability limit (lambda_t dt ~ 2), and keep that column. Settings: explicit at 1e-2 (the
-default) and 1e-3; implicit (``interactions.frictional_contact.tangential_springs =
+default), 1e-3 and the looser 2e-2 and 3e-2 (looser_bound.md); implicit (``interactions.frictional_contact.tangential_springs =
 "implicit"``, the slip bound then off by construction) at 2e-2, 1e-2, 5e-3, 2.5e-3 and 1e-3.
 The stiffness is automatic (its adaptation goes by time, not by step). Prints one JSON line
 per setting (implicit_springs.jsonl); the statistics of long runs are slip_bound.py's.
@@ -34,7 +34,8 @@ from activesusp.scene import Scene, demo_scene_text
 ROOT = Path(__file__).resolve().parents[2]
 IMPLICIT = "interactions.frictional_contact.tangential_springs='implicit'"
 #: (springs, max_displacement); a negative value is a fixed step run.dt = -value
-SETTINGS = [("explicit", -5e-6), ("explicit", 2.5e-4), ("explicit", 1e-2), ("explicit", 1e-3), ("implicit", 2e-2), ("implicit", 1e-2),
+SETTINGS = [("explicit", -5e-6), ("explicit", 2.5e-4), ("explicit", 1e-2), ("explicit", 1e-3), ("explicit", 2e-2),
+            ("explicit", 3e-2), ("implicit", 2e-2), ("implicit", 1e-2),
             ("implicit", 5e-3), ("implicit", 2.5e-3), ("implicit", 1e-3)]
 
 
