@@ -246,6 +246,8 @@ def main():
                          "benchmarks/work_precision/looser_bound.md says where a looser one keeps the statistics, "
                          "resolved_friction.md where the default is already biased (phi 0.7)")
     ap.add_argument("--skin", type=float, default=None, help="build every scene with this run.skin")
+    ap.add_argument("--no-slip-bound", action="store_true",
+                    help="build every scene with run.slip_bound = false (looser_bound.md: within errors at phi 0.5, T~_A 20 with 2e-2 and 3e-2; not at phi 0.7)")
     ap.add_argument("--no-before", action="store_true", help="time the compiled (new) path only")
     ap.add_argument("--tangential-springs", choices=("explicit", "implicit"), default=None,
                     help="build every scene with this frictional_contact.tangential_springs (implicit needs pair "
@@ -255,6 +257,8 @@ def main():
         RUN["max_displacement"] = args.max_displacement
     if args.skin is not None:
         RUN["skin"] = args.skin
+    if args.no_slip_bound:
+        RUN["slip_bound"] = False
     if args.tangential_springs is not None:
         CONTACT_KEYS["tangential_springs"] = args.tangential_springs
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
