@@ -33,9 +33,10 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from factor_reuse import on_union, pcg_iterates  # noqa: E402
+from full_model import recorded_solves  # noqa: E402
 
 from activesusp.scene import Scene  # noqa: E402
-from activesusp.solve import BlockSymbolic, DirectSolver  # noqa: E402
+from activesusp.solve import BlockSymbolic  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
@@ -48,23 +49,16 @@ def largest_translation(v):
 def record_steps(sim, strain):
     """Both systems of every generic step over ``strain``: dicts as factor_reuse.capture_state."""
     out = []
-    inner = DirectSolver("blockldl")
 
-    class Recorder:
-        check_tol = sim.solver.check_tol
+    def record(system, rhs):
+        pi, pj, blocks = system._pairs()
+        out.append(dict(diag=np.ascontiguousarray(system.diag).copy(), blocks=np.array(blocks), pi=pi.copy(),
+                        pj=pj.copy(), b=np.ascontiguousarray(rhs, dtype=np.float64).ravel().copy(),
+                        step=sim.steps_run))
 
-        def solve(self, system, rhs, x0=None):
-            pi, pj, blocks = system._pairs()
-            out.append(dict(diag=np.ascontiguousarray(system.diag).copy(), blocks=np.array(blocks), pi=pi.copy(),
-                            pj=pj.copy(), b=np.ascontiguousarray(rhs, dtype=np.float64).ravel().copy(),
-                            step=sim.steps_run))
-            return inner.solve(system, rhs, x0)
-
-    orig, sim.solver, sim.fast_path = sim.solver, Recorder(), None
-    try:
+    sim.fast_path = None
+    with recorded_solves(sim, record):
         sim.run(strain=sim.state.strain + strain)
-    finally:
-        sim.solver = orig
     return out
 
 

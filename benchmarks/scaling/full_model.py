@@ -38,6 +38,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
+import contextlib  # noqa: E402
 import copy  # noqa: E402
 import csv  # noqa: E402
 import pathlib  # noqa: E402
@@ -107,25 +108,32 @@ def segment(sim, strain):
     return (time.process_time() - c0, time.perf_counter() - t0, sim.steps_run - k0, sim.state.strain - g0)
 
 
-def capture(sim):
-    """The generic solve's system and right-hand side at the current state (a solver that
-    records them, then solves as the blockldl DirectSolver)."""
-    cap = {}
+@contextlib.contextmanager
+def recorded_solves(sim, record):
+    """Within the block, ``sim.solver`` is one that calls ``record(system, rhs)`` for every
+    generic solve, then solves as the blockldl DirectSolver."""
     solver = DirectSolver("blockldl")
     orig = sim.solver
 
-    class Grab:
+    class Recorder:
         check_tol = orig.check_tol
 
         def solve(self, system, rhs, x0=None):
-            cap["s"], cap["b"] = system, rhs
+            record(system, rhs)
             return solver.solve(system, rhs, x0)
 
-    sim.solver = Grab()
+    sim.solver = Recorder()
     try:
-        sim.instantaneous()
+        yield
     finally:
         sim.solver = orig
+
+
+def capture(sim):
+    """The generic solve's system and right-hand side at the current state."""
+    cap = {}
+    with recorded_solves(sim, lambda system, rhs: cap.update(s=system, b=rhs)):
+        sim.instantaneous()
     return cap["s"], np.ascontiguousarray(cap["b"], dtype=np.float64)
 
 
